@@ -144,7 +144,7 @@ class DirectTranscription:
         config = self.config
         self._n = config.knots
         self._nw = NX * self._n + NU * (self._n - 1)
-        nlp, self._lbg, self._ubg, equality, self._clearance_rows = self._build_nlp()
+        nlp, self._lbg, self._ubg, equality, self._clearance_rows, self._clearance_knots = self._build_nlp()
         self._cold = self._make_solver(nlp, equality, warm=False)
         self._warm = self._make_solver(nlp, equality, warm=True)
 
@@ -199,11 +199,13 @@ class DirectTranscription:
         ubg: list[float] = []
         eq: list[bool] = []
         clearance_rows: list[int] = []
+        clearance_knots: list[float] = []  # the knot (k, or k + 0.5 for a midpoint) of each row
 
-        def add(expr: ca.MX, lo: float, hi: float, *, is_clearance: bool = False) -> None:
+        def add(expr: ca.MX, lo: float, hi: float, *, knot: float | None = None) -> None:
             size = expr.numel()
-            if is_clearance:
+            if knot is not None:
                 clearance_rows.append(len(lbg))
+                clearance_knots.append(knot)
             g.append(expr)
             lbg.extend([lo] * size)
             ubg.extend([hi] * size)
@@ -218,15 +220,16 @@ class DirectTranscription:
             if k == 0:
                 add(X[0][:5] - p_x0, 0.0, 0.0)
             else:
-                add(clearance(at_centre(X[k])), r_obs, ca.inf, is_clearance=True)
+                add(clearance(at_centre(X[k])), r_obs, ca.inf, knot=k)
             if cfg.check_midpoints and 0 < k < n - 1:
-                add(clearance(half(X[k], U[k])), r_obs, ca.inf, is_clearance=True)
+                add(clearance(half(X[k], U[k])), r_obs, ca.inf, knot=k + 0.5)
             if k == n - 1:
                 add(ca.cos(X[k][3] - p_th), math.cos(cfg.final_tolerance[3]), ca.inf)
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])
         p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals)
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
-        return nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp)
+        return (nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp),
+                np.array(clearance_knots))
 
     def _make_solver(self, nlp: dict, equality: list[bool], *, warm: bool) -> ca.Function:
         cfg = self.config
@@ -279,7 +282,17 @@ class DirectTranscription:
         # to ~h^2 / (8 r) near a point obstacle at r; the bound is raised by that much.
         lbg = self._lbg.copy()
         r_obs = cfg.obstacle_radius_m
-        lbg[self._clearance_rows] = r_obs + window.spacing_m**2 / (8.0 * r_obs)
+        bound = r_obs + window.spacing_m**2 / (8.0 * r_obs)
+        lbg[self._clearance_rows] = bound
+        # A start closer than r_obs (a braking stop beside a wall) would make every problem
+        # infeasible from knot 1 on: the first start_relax_knots only keep the clearance the
+        # start has (deviation from the paper, README).
+        centre = 0.5 * veh.length_m - veh.rear_overhang_m
+        d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
+                                               x_start[1] + centre * math.sin(x_start[3])]]))[0])
+        if d0 < bound:
+            early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
+            lbg[early] = max(d0 - 0.01, 0.0)
         if not np.all(np.isfinite(params)):
             # Fatrop loops on NaN parameters instead of failing; never hand it any.
             log.warning("DT skipped: the clearance window holds non-finite values")

@@ -1,7 +1,8 @@
 """Every tunable parameter of prednav, in one place, with the paper's defaults.
 
 Each component has a frozen config dataclass validated in ``__post_init__`` (a ``ConfigError``
-names the field). ``from_mapping`` builds one from a TOML/JSON table and rejects unknown keys.
+names the field). ``from_mapping`` builds one from a TOML/JSON table and rejects unknown keys;
+``with_overrides`` changes some fields of an existing one with the same checks.
 Sources: the paper's Sec. IV (Approach) and IV-B-3 (Control Parameters); DESIGN.md's table.
 """
 
@@ -65,6 +66,36 @@ def from_mapping(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:
     return cls(**kwargs)
 
 
+def with_overrides(cfg: C, data: Mapping[str, Any], where: str = "") -> C:
+    """``cfg`` with the fields named in ``data`` replaced; nested tables override sub-configs.
+
+    The same checks as ``from_mapping``: unknown keys and wrong types raise ConfigError naming
+    the field, and each replaced config's ``__post_init__`` validates the result. Experiment
+    cells use this for ablations (e.g. ``{depth_filter = {enabled = false}}``).
+    """
+    prefix = f"{where}." if where else ""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where or type(cfg).__name__}: expected a table, got {type(data).__name__}")
+    fields = {f.name for f in dataclasses.fields(cfg)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {', '.join(prefix + k for k in unknown)}; valid: {', '.join(sorted(fields))}"
+        )
+    hints = typing.get_type_hints(type(cfg))
+    changes: dict[str, Any] = {}
+    for key, value in data.items():
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+            changes[key] = with_overrides(getattr(cfg, key), value, prefix + key)
+        else:
+            changes[key] = _coerce(value, hint, prefix + key)
+    try:
+        return dataclasses.replace(cfg, **changes)  # type: ignore[type-var]
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}" if where else str(exc)) from exc
+
+
 def _coerce(value: Any, hint: Any, name: str) -> Any:
     origin = typing.get_origin(hint)
     if origin is typing.Literal:
@@ -118,12 +149,13 @@ class VehicleConfig:
     steer_rate_max: float = 1.5
     v_min: float = 0.5  # [m/s]
     v_ceiling: float = 8.0  # highest v_max a trial may ask for [m/s]
+    v_reverse_max: float = 1.0  # fastest reverse speed the car may be commanded (recovery) [m/s]
     delta_min: float = -0.3  # steering bounds [rad]
     delta_max: float = 0.3
 
     def __post_init__(self) -> None:
         _positive(self, "wheelbase_m", "length_m", "width_m", "v_min", "v_ceiling")
-        _nonnegative(self, "rear_overhang_m")
+        _nonnegative(self, "rear_overhang_m", "v_reverse_max")
         _interval(self, "accel_min", "accel_max")
         _interval(self, "steer_rate_min", "steer_rate_max")
         _interval(self, "delta_min", "delta_max")
@@ -429,9 +461,11 @@ class TranscriptionConfig:
     check_midpoints: bool = True  # clearance also at each interval's RK4 half step
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
+    # starting closer than obstacle_radius_m, the first knots need only the start's clearance
+    start_relax_knots: int = 3
 
     def __post_init__(self) -> None:
-        _nonnegative(self, "field_cap_margin_m")
+        _nonnegative(self, "field_cap_margin_m", "start_relax_knots")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
                   "max_iterations", "window_margin_m")
         _interval(self, "dt_min_s", "dt_max_s")
@@ -475,6 +509,34 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         _positive(self, "resync_speed_mps", "resync_steer_rad")
         _nonnegative(self, "hold_after_end_s")
+
+
+@dataclass(frozen=True, slots=True)
+class RecoveryConfig:
+    """Backing up out of a dead stop (stack/control/recovery.py; not in the paper).
+
+    The paper's car only drives forward; with a 1.1 m turning radius a braking stop close to a
+    wall or askew in a doorway leaves no forward trajectory the DT can satisfy, and the trial
+    ends as planner_failure. When the car has stood still this long with every cycle failing,
+    it backs up ``distance_m`` along the reverse arc (one of ``steering_candidates``) whose
+    swept footprint keeps ``margin_m`` on the planning map and ends with the most clearance,
+    then replans; at most ``max_attempts`` times per trial.
+    """
+
+    enabled: bool = True
+    stopped_speed_mps: float = 0.05  # slower than this counts as standing still
+    after_s: float = 0.6  # stood still with failed cycles this long -> back up
+    distance_m: float = 0.8
+    speed_mps: float = 0.6  # reverse speed (<= VehicleConfig.v_reverse_max)
+    steering_candidates: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)  # [rad]
+    margin_m: float = 0.05  # least footprint clearance along the arc [m]
+    max_attempts: int = 5
+
+    def __post_init__(self) -> None:
+        _positive(self, "stopped_speed_mps", "after_s", "distance_m", "speed_mps")
+        _nonnegative(self, "margin_m", "max_attempts")
+        if not self.steering_candidates:
+            raise ConfigError("RecoveryConfig.steering_candidates must not be empty")
 
 
 @dataclass(frozen=True, slots=True)
@@ -627,4 +689,11 @@ class StackConfig:
     transcription: TranscriptionConfig = field(default_factory=TranscriptionConfig)
     tvlqr: TVLQRConfig = field(default_factory=TVLQRConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
+
+    def __post_init__(self) -> None:
+        rec = self.recovery
+        if rec.enabled and rec.speed_mps > self.vehicle.v_reverse_max:
+            raise ConfigError(f"recovery.speed_mps ({rec.speed_mps}) exceeds vehicle.v_reverse_max "
+                              f"({self.vehicle.v_reverse_max})")

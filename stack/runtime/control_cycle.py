@@ -20,10 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stack.control.fallback import brake_along
+from stack.control.recovery import ReverseRecovery
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
-from stack.core import DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
+from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
 from stack.core.config import StackConfig
 from stack.planning.horizon import HorizonPoint, horizon_point
 from stack.planning.planner import PlannerConfig, PlanningProblem, PlanResult, plan
@@ -74,6 +75,10 @@ class ControlCycle:
         self._previous_plan: PlanResult | None = None
         self._previous_dt: TranscriptionResult | None = None
         self._previous_traj: Trajectory | None = None
+        self.recovery = ReverseRecovery(config.recovery, config.vehicle)
+        self.recoveries = 0  # backing-up manoeuvres started
+        self._stuck_since: float | None = None
+        self._field: DistanceField | None = None  # clearance of the latest planning map
 
     def run(self, planning_map: OccupancyGrid, state: State, goal_xy: tuple[float, float], v_max: float,
             t: float) -> CycleResult:
@@ -84,6 +89,7 @@ class ControlCycle:
         problem = PlanningProblem(planning_map, Pose2D(state.x, state.y, state.theta), state.v,
                                   np.asarray(goal_xy, dtype=np.float64), v_max, t)
         result = plan(problem, self.planner_config, self.rng, self._previous_plan)
+        self._field = result.field
         t1 = time.perf_counter()
         if result.rrt.path is not None:
             self._previous_plan = result
@@ -131,14 +137,43 @@ class ControlCycle:
 
         Along a braking fallback (the cycle failed) the car brakes to a stop, steering as the
         tracker would along the fallback: the fallback itself only slows to v_min, and creeping
-        on along a path no solve could make feasible ends in the wall it was heading for.
+        on along a path no solve could make feasible ends in the wall it was heading for. Once it
+        has stood still with failing cycles for ``RecoveryConfig.after_s`` it backs up along its
+        along a reverse arc that keeps clear on the latest planning map (control/recovery.py),
+        and the planner takes over when that ends.
         """
+        rec = self.config.recovery
+        if self.recovery.active:
+            command = self.recovery.command(state, t)
+            if command is not None:
+                return command
+            self._stuck_since = None
+            self.tracker.reset()
+            return DriveCommand(0.0, state.delta, brake=True)
         self.tracker.v_max = v_max
         command = self.tracker.command(active.gains, state, t)
-        if not active.ok:
-            self.tracker.reset()
-            return DriveCommand(0.0, command.steering_rad, brake=True)
-        return command
+        if active.ok:
+            self._stuck_since = None
+            return command
+        self.tracker.reset()
+        if abs(state.v) >= rec.stopped_speed_mps:
+            self._stuck_since = None
+        elif self._stuck_since is None:
+            self._stuck_since = t
+        elif (rec.enabled and self.recoveries < rec.max_attempts and self._field is not None
+              and t - self._stuck_since >= rec.after_s):
+            self._stuck_since = t  # no admissible arc: look again after another after_s
+            if self.recovery.start(self._field, state, t):
+                self.recoveries += 1
+                reverse = self.recovery.command(state, t)
+                if reverse is not None:
+                    return reverse
+        return DriveCommand(0.0, command.steering_rad, brake=True)
+
+    @property
+    def recovering(self) -> bool:
+        """Backing up now (the loop reports it; plans keep being made meanwhile)."""
+        return self.recovery.active
 
 
 def state_xy(state: State) -> np.ndarray:

@@ -25,7 +25,7 @@ log = logging.getLogger(__name__)
 
 CSV_FIELDS = ["cell", "label", "trial", "world", "prediction", "v_max", "seed", "outcome",
               "time_to_goal_s", "path_length_m", "max_speed_mps", "mean_speed_mps", "min_clearance_m",
-              "duration_s", "replans", "plan_failures", "unknown_share", "predicted_share",
+              "duration_s", "replans", "plan_failures", "recoveries", "unknown_share", "predicted_share",
               "realtime_factor", "mean_tracking_error_m", "max_tracking_error_m", "model", "message"]
 
 

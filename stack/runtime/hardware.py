@@ -109,7 +109,7 @@ class HardwareLoop:
         self.telemetry, self.observer = telemetry, observer
         self.controls = controls or HardwareControls()
         self.v_max, self.goal_xy = spec.v_max, spec.goal_xy
-        self.mux = CommandMux(vehicle, spec.v_max)
+        self.mux = CommandMux(vehicle, spec.v_max, config.vehicle.v_reverse_max)
         link = cast(LinkMonitor, vehicle) if hasattr(vehicle, "link_fault") else None
         self.watchdog = Watchdog(self.mux, safety, link=link, estop_flag=lambda: bool(self.controls.estop))
         self.cycle = ControlCycle(config, np.random.default_rng(spec.seed))
@@ -336,7 +336,7 @@ class HardwareLoop:
             min_clearance_m=self._min_clear if math.isfinite(self._min_clear) else 0.0,
             replans=self._replans, plan_failures=self._plan_failures, unknown_share=0.0, predicted_share=0.0,
             wall_time_s=duration, mean_tracking_error_m=self._track_err_sum / max(self._track_err_n, 1),
-            max_tracking_error_m=self._track_err_max)
+            max_tracking_error_m=self._track_err_max, recoveries=self.cycle.recoveries)
 
 
 def _clearance(grid: OccupancyGrid, state: State, cfg: StackConfig, window_m: float = 3.0) -> float:

@@ -201,7 +201,10 @@ class AutonomyLoop:
                 if self.controls.estop or self._active is None:
                     command = BRAKE
                 else:
+                    recoveries = self.cycle.recoveries
                     command = self.cycle.track(self._active, state, t, self.v_max)
+                    if self.cycle.recoveries != recoveries:
+                        self._event("recovery", attempt=self.cycle.recoveries, x=state.x, y=state.y)
                     self._sample_tracking(t)
                 self.vehicle.send(command)
                 self._command = command
@@ -373,4 +376,5 @@ class AutonomyLoop:
             mean_tracking_error_m=self._track_err_sum / max(self._track_err_n, 1),
             max_tracking_error_m=self._track_err_max,
             stage_latency=self.latency.summary(),
+            recoveries=self.cycle.recoveries,
         )

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from stack.core import ConfigError
-from stack.core.config import from_mapping
+from stack.core.config import StackConfig, from_mapping, with_overrides
 
 MISSIONS_DIR = Path(__file__).resolve().parents[2] / "missions"
 
@@ -66,6 +66,8 @@ class TrialSpec:
     timeout_s: float = 60.0
     latency: str = "measured"  # "measured" or "budget" (see LoopConfig)
     name: str = ""
+    # StackConfig overrides as nested tables, e.g. {"depth_filter": {"enabled": False}} (ablations)
+    config: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not 0 < self.v_max <= 20:
@@ -76,6 +78,7 @@ class TrialSpec:
             raise ConfigError(f"latency must be 'measured' or 'budget', got {self.latency!r}")
         if not self.prediction:
             raise ConfigError("prediction must be 'none', 'zero-shot', 'oracle' or a model id")
+        with_overrides(StackConfig(), self.config, "config")
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,16 +91,22 @@ class _MissionFile:
     seed: int = 0
     timeout_s: float = 60.0
     latency: str = "measured"
+    config: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
 class CellSpec:
-    """One cell of an experiment: a prediction mode at a v_max (plus optional overrides)."""
+    """One cell of an experiment: a prediction mode at a v_max, plus optional StackConfig
+    overrides (``config``, nested tables) for ablations."""
 
     prediction: str = "none"
     v_max: float = 3.0
     label: str = ""
     latency: str = "measured"
+    config: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        with_overrides(StackConfig(), self.config, "config")
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,13 +145,35 @@ class ExperimentSpec:
 
         world = MissionWorld(generator=w, seed=seed) if w in GENERATORS else MissionWorld(map=w, seed=seed)
         return TrialSpec(world=world, v_max=cell.v_max, prediction=cell.prediction, seed=self.seed + i,
-                         timeout_s=self.timeout_s, latency=cell.latency,
+                         timeout_s=self.timeout_s, latency=cell.latency, config=cell.config,
                          name=f"{self.name}/{cell.label or cell_label(cell)}/{i}")
 
 
 def cell_label(cell: CellSpec) -> str:
-    """The row name of a cell in summaries."""
-    return cell.label or f"{cell.prediction} @ {cell.v_max:g} m/s"
+    """The row name of a cell in summaries; unlabelled overrides are spelled out."""
+    if cell.label:
+        return cell.label
+    base = f"{cell.prediction} @ {cell.v_max:g} m/s"
+    return f"{base} ({', '.join(_flatten(cell.config))})" if cell.config else base
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """["depth_filter.enabled=False", ...] for a nested override table."""
+    out: list[str] = []
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            out += _flatten(value, f"{prefix}{key}.")
+        else:
+            out.append(f"{prefix}{key}={value}")
+    return out
+
+
+def _cell(data: Any, where: str) -> CellSpec:
+    try:
+        return from_mapping(CellSpec, data, where)
+    except ConfigError as exc:
+        message = str(exc)
+        raise ConfigError(message if message.startswith(where) else f"{where}: {message}") from exc
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -169,7 +200,7 @@ def parse_mission(data: Mapping[str, Any], base: Path = MISSIONS_DIR, name: str 
         world["map"] = _resolve_map(world["map"], base)
     return TrialSpec(world=from_mapping(MissionWorld, world, "world"), v_max=raw.v_max,
                      prediction=raw.prediction, seed=raw.seed, timeout_s=raw.timeout_s,
-                     latency=raw.latency, name=raw.name or name)
+                     latency=raw.latency, name=raw.name or name, config=raw.config)
 
 
 def load_mission(path: str | Path) -> TrialSpec:
@@ -203,7 +234,7 @@ class _Matrix:
 def parse_experiment(data: Mapping[str, Any], name: str = "") -> ExperimentSpec:
     """An experiment table -> ExperimentSpec; explicit ``[[cells]]`` and/or a ``[matrix]``."""
     raw = from_mapping(_ExperimentFile, data)
-    cells = [from_mapping(CellSpec, c, f"cells[{i}]") for i, c in enumerate(raw.cells)]
+    cells = [_cell(c, f"cells[{i}]") for i, c in enumerate(raw.cells)]
     if raw.matrix is not None:
         m = from_mapping(_Matrix, raw.matrix, "matrix")
         cells += [CellSpec(prediction=p, v_max=v) for p in m.prediction for v in m.v_max]

@@ -46,6 +46,7 @@ class TrialMetrics:
     mean_tracking_error_m: float  # position error to the active reference, over tracking ticks
     max_tracking_error_m: float
     stage_latency: dict[str, StageLatency] = field(default_factory=dict)
+    recoveries: int = 0  # backing-up manoeuvres out of a dead stop (RecoveryConfig)
 
     @property
     def realtime_factor(self) -> float:
@@ -76,6 +77,7 @@ class TrialResult:
             "duration_s": round(m.duration_s, 3),
             "replans": m.replans,
             "plan_failures": m.plan_failures,
+            "recoveries": m.recoveries,
             "unknown_share": round(m.unknown_share, 4),
             "predicted_share": round(m.predicted_share, 4),
             "realtime_factor": round(m.realtime_factor, 2),

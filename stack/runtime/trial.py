@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from stack.core import Pose2D
-from stack.core.config import StackConfig
+from stack.core.config import StackConfig, with_overrides
 from stack.runtime.loop import AutonomyLoop, Controls, LiveStatus
 from stack.runtime.missions import TrialSpec
 from stack.runtime.outcome import TrialResult
@@ -38,8 +38,9 @@ def build_world(spec: TrialSpec, config: StackConfig) -> World:
 
 
 def trial_config(spec: TrialSpec, base: StackConfig | None = None) -> StackConfig:
-    """The stack config a trial runs with: ``base`` plus the trial's v_max, latency and timeout."""
-    cfg = base or StackConfig()
+    """The stack config a trial runs with: ``base`` with the trial's config overrides, v_max,
+    latency and timeout."""
+    cfg = with_overrides(base or StackConfig(), spec.config, "config")
     return dataclasses.replace(
         cfg,
         smoothing=dataclasses.replace(cfg.smoothing, v_max=max(spec.v_max, cfg.smoothing.v_min + 1e-3)),

@@ -11,9 +11,11 @@ than the tracker):
 - speed: a first-order response with time constant ``SingleTrackConfig.speed_tau_s`` on the
   forward (body-x) speed, the one the wheel encoders measure,
   ``accel = clip((v_cmd - v_x) / tau, accel_min, accel_max)``, with ``v_cmd`` clipped to
-  ``[0, v_ceiling]``;
-- brake: the strongest deceleration the tyres allow, ``min(mu g, brake_decel_max)``, whatever
-  the commanded speed, so that a hard stop takes its real distance.
+  ``[-v_reverse_max, v_ceiling]`` (reverse only for the recovery manoeuvre);
+- brake: the strongest deceleration the tyres allow, ``min(mu g, brake_decel_max)``, against
+  the direction of motion whatever the commanded speed, so that a hard stop takes its real
+  distance; within the step that reaches zero it is only what stops the car (a brake never
+  reverses it).
 
 The physics applies the friction limits on top (``single_track.constrain_inputs``).
 """
@@ -52,8 +54,8 @@ class Actuators:
         target = min(max(target, vc.delta_min), vc.delta_max)
         steer_vel = min(max((target - delta) / dt_s, vc.steer_rate_min), vc.steer_rate_max)
         if command.brake:
-            return steer_vel, -self.brake_decel
+            return steer_vel, -math.copysign(min(self.brake_decel, abs(v_forward) / dt_s), v_forward)
         v_cmd = command.speed_mps if math.isfinite(command.speed_mps) else 0.0
-        v_cmd = min(max(v_cmd, 0.0), vc.v_ceiling)
+        v_cmd = min(max(v_cmd, -vc.v_reverse_max), vc.v_ceiling)
         accel = (v_cmd - v_forward) / self.single_track.speed_tau_s
         return steer_vel, min(max(accel, vc.accel_min), vc.accel_max)

@@ -6,10 +6,10 @@ default 5 ms step RK4 is stable for the single-track model's lateral modes down 
 kinematic switching speed (their eigenvalues grow like 1/v; about -230 1/s at 0.5 m/s, inside
 RK4's real-axis limit of -2.78 / dt = -557 1/s).
 
-After each step the speed is clipped at zero (the car brakes to a stop, it does not reverse),
-the yaw is wrapped to [-pi, pi), and below the switching speed the yaw-rate and slip states are
-projected onto their rolling-without-slip values (their derivatives in the kinematic branch
-only keep the stages consistent).
+After each step the yaw is wrapped to [-pi, pi), and below the switching speed (reversing
+included: the recovery manoeuvre backs up slowly) the yaw-rate and slip states are projected
+onto their rolling-without-slip values (their derivatives in the kinematic branch only keep the
+stages consistent). A brake stops the car without reversing it (the actuators' job).
 
 The state is a plain list of seven floats, updated in place: this step runs ~100,000 times per
 simulated trial-minute, and float arithmetic beats small numpy arrays here by an order of
@@ -68,8 +68,8 @@ class SingleTrackPhysics:
         hh = 0.5 * h
         s = self.state
         x, y, d, v, yaw, r, b = s
-        # inputs held over the step, constrained at its start (the clamps below catch a stop
-        # or a steering stop reached within it)
+        # inputs held over the step, constrained at its start (the clamp below catches a
+        # steering stop reached within it)
         steer_vel, accel = constrain_inputs(p, d, v, steer_vel, accel)
         k1 = rhs(p, d, v, yaw, r, b, steer_vel, accel)
         k2 = rhs(p, d + hh * k1[2], v + hh * k1[3], yaw + hh * k1[4], r + hh * k1[5],
@@ -84,8 +84,6 @@ class SingleTrackPhysics:
         d = d + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
         v = v + w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
         yaw = yaw + w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-        if v < 0.0:
-            v = 0.0
         # a steering stop is hard: the stages may not quite stop at it
         d = min(max(d, p.delta_min), p.delta_max)
         s[DELTA] = d

@@ -3,8 +3,9 @@
 CommandMux (after the racecar's ackermann_cmd_mux): every source holds its latest command;
 the highest-priority source that holds one drives the car, operator e-stop > safety (the
 watchdog) > autonomy. E-stop and safety hold a brake until they are released (the e-stop latch:
-it brakes until cleared). Every command sent is capped at the trial's v_max; with no source the
-car brakes. The mux is the only writer to the vehicle, so nothing bypasses the priorities.
+it brakes until cleared). Every command sent is capped at the trial's v_max forwards and at
+``v_reverse_max`` backwards (the recovery manoeuvre); with no source the car brakes. The mux
+is the only writer to the vehicle, so nothing bypasses the priorities.
 
 Watchdog: a thread that every ``watchdog_period_s`` checks that the loop ticked within
 ``loop_deadline_s`` (the loop calls ``kick()`` each tracking tick) and that the link monitor has
@@ -44,8 +45,9 @@ class Source(IntEnum):
 class CommandMux:
     """Selects what the car gets from the sources by priority; thread-safe."""
 
-    def __init__(self, vehicle: Vehicle, v_max: float) -> None:
+    def __init__(self, vehicle: Vehicle, v_max: float, v_reverse_max: float = 1.0) -> None:
         self.vehicle = vehicle
+        self.v_reverse_max = float(v_reverse_max)
         self._lock = threading.Lock()
         self._v_max = 0.0
         self.v_max = v_max
@@ -107,7 +109,8 @@ class CommandMux:
         else:
             source, cmd = None, DriveCommand(0.0, self.output.steering_rad, brake=True)
         if not cmd.brake:
-            cmd = DriveCommand(min(max(cmd.speed_mps, 0.0), self._v_max), cmd.steering_rad)
+            cmd = DriveCommand(min(max(cmd.speed_mps, -self.v_reverse_max), self._v_max),
+                               cmd.steering_rad)
         self.output, self.output_source = cmd, source
         self.vehicle.send(cmd)
         return cmd

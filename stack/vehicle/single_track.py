@@ -119,15 +119,14 @@ class SingleTrackState:
 def constrain_inputs(p: SingleTrackParams, delta: float, v: float, steer_vel: float,
                      accel: float) -> tuple[float, float]:
     """Steering rate within its bounds (zero when pushing past a steering stop) and
-    acceleration within +-mu g (never below zero once stopped)."""
+    acceleration within +-mu g. A brake never reverses the car: the actuators hold the
+    deceleration to what stops it within the step (stack/sim/actuators.py)."""
     if (delta >= p.delta_max and steer_vel > 0.0) or (delta <= p.delta_min and steer_vel < 0.0):
         steer_vel = 0.0
     else:
         steer_vel = min(max(steer_vel, p.steer_rate_min), p.steer_rate_max)
     a_lim = p.mu * GRAVITY
     accel = min(max(accel, -a_lim), a_lim)
-    if v <= 0.0 and accel < 0.0:
-        accel = 0.0
     return steer_vel, accel
 
 
@@ -143,7 +142,7 @@ def rhs(p: SingleTrackParams, delta: float, v: float, yaw: float, yaw_rate: floa
     sv, a = steer_vel, accel
     lf, lr = p.lf_m, p.lr_m
     L = lf + lr
-    if abs(v) < p.v_switch:
+    if v < p.v_switch:  # slow, or reversing (recovery only, slow): rolling without slip
         k = lr / L
         t = math.tan(delta)
         s2 = 1.0 + k * k * t * t

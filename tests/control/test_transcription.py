@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from control_fields import centre_xy, disc_field, wall_field
 
-from stack.control import SolveStatus, TranscriptionProblem
+from stack.control import DirectTranscription, SolveStatus, TranscriptionProblem
 from stack.core import State, Trajectory, wrap_angle
 from stack.core.config import TranscriptionConfig, VehicleConfig
 from stack.vehicle import bicycle
@@ -184,3 +184,21 @@ def test_bad_input_raises():
     solver_cfg = TranscriptionConfig
     with pytest.raises(ValueError, match="solver"):
         solver_cfg(solver="snopt")
+
+
+def test_a_start_beside_a_wall_keeps_its_clearance_first_and_gains_the_radius_later():
+    """Stopped 0.17 m (footprint centre) from a wall, the first start_relax_knots knots only
+    keep that clearance; without the relaxation no solve succeeds from there."""
+    field = wall_field(1.0, 1.2)
+    off = 0.5 * VEH.length_m - VEH.rear_overhang_m
+    start = State(1.0 - 0.17, -off, 0.0, math.pi / 2, 0.0)
+    goal = State(0.4, 3.0, 1.0, math.pi / 2, 0.0)
+    strict = DirectTranscription(TranscriptionConfig(start_relax_knots=0))
+    assert not strict.solve(TranscriptionProblem(start, goal, field, v_max=2.0)).ok
+    relaxed = DirectTranscription(TranscriptionConfig())
+    res = relaxed.solve(TranscriptionProblem(start, goal, field, v_max=2.0))
+    assert res.ok
+    clear = field.at(centre_xy(res.trajectory.states))
+    k = TranscriptionConfig().start_relax_knots
+    assert clear[1:k + 1].min() >= 0.17 - 0.01 - 1e-3
+    assert clear[k + 1:].min() >= CFG.obstacle_radius_m - 1e-3

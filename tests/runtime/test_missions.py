@@ -7,6 +7,7 @@ import pytest
 from stack.core import ConfigError
 from stack.runtime.missions import (
     MissionWorld,
+    cell_label,
     load_experiment,
     load_mission,
     parse_experiment,
@@ -91,3 +92,23 @@ def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
     bad.write_text("v_max = = 3")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_mission(bad)
+
+
+def test_cell_config_overrides_reach_the_trial_config_and_bad_ones_name_the_field() -> None:
+    from stack.runtime.trial import trial_config
+
+    data = {"worlds": ["l_turn"], "trials": 2, "cells": [
+        {"prediction": "none", "v_max": 3.0},
+        {"prediction": "none", "v_max": 3.0, "config": {"depth_filter": {"enabled": False},
+                                                        "recovery": {"distance_m": 0.5}}}]}
+    spec = parse_experiment(data)
+    (_, _, plain), (_, _, ablated) = spec.trial_specs()[0], spec.trial_specs()[2]
+    assert trial_config(plain).depth_filter.enabled and not trial_config(ablated).depth_filter.enabled
+    assert trial_config(ablated).recovery.distance_m == 0.5
+    assert cell_label(spec.cells[1]) == "none @ 3 m/s (depth_filter.enabled=False, recovery.distance_m=0.5)"
+    bad = {"worlds": ["l_turn"], "cells": [{"prediction": "none", "config": {"depth_filter": {"enabld": False}}}]}
+    with pytest.raises(ConfigError, match=r"cells\[0\].*config\.depth_filter\.enabld"):
+        parse_experiment(bad)
+    with pytest.raises(ConfigError, match=r"median_factor"):
+        parse_experiment({"worlds": ["l_turn"], "cells": [
+            {"prediction": "none", "config": {"depth_filter": {"median_factor": -1.0}}}]})

@@ -50,9 +50,11 @@ def test_speed_first_order_response_within_accel_bounds() -> None:
     assert v == pytest.approx(1.2 - 0.2 * math.exp(-1), abs=2e-3)
 
 
-def test_commanded_speed_clamped_to_zero_and_ceiling() -> None:
-    _, a = ACT.inputs(DriveCommand(-3.0, 0.0), 0.0, 0.0, DT)
-    assert a == 0.0  # no reverse
+def test_commanded_speed_clamped_to_reverse_limit_and_ceiling() -> None:
+    _, a = ACT.inputs(DriveCommand(-3.0, 0.0), 0.0, -VC.v_reverse_max, DT)
+    assert a == 0.0  # reversing no faster than v_reverse_max
+    _, a = ACT.inputs(DriveCommand(-0.5, 0.0), 0.0, 0.0, DT)
+    assert a < 0.0  # from a standstill a reverse command backs up
     v_ceiling = VC.v_ceiling
     _, a = ACT.inputs(DriveCommand(100.0, 0.0), 0.0, v_ceiling, DT)
     assert a == 0.0
@@ -65,6 +67,18 @@ def test_brake_is_the_friction_limited_full_stop() -> None:
     slippery = Actuators(single_track=SingleTrackConfig(mu=0.5))
     assert slippery.inputs(DriveCommand(0.0, 0.0, brake=True), 0.0, 4.0, DT)[1] == pytest.approx(
         -0.5 * GRAVITY)
+
+
+def test_brake_stops_without_reversing_from_either_direction() -> None:
+    for v0 in (0.3, -0.3):
+        v = v0
+        for _ in range(200):  # 1 s: far longer than the stop takes
+            v += ACT.inputs(DriveCommand(0.0, 0.0, brake=True), 0.0, v, DT)[1] * DT
+            assert v * v0 >= -1e-12  # never crosses zero
+        assert v == pytest.approx(0.0, abs=1e-12)
+    _, a = ACT.inputs(DriveCommand(0.0, 0.0, brake=True), 0.0, -2.0, DT)
+    st = SingleTrackConfig()
+    assert a == min(st.mu * GRAVITY, st.brake_decel_max)  # backing up, the brake pushes forward
 
 
 def test_non_finite_command_counts_as_zero() -> None:

@@ -111,7 +111,7 @@ def test_hard_stop_from_4_mps_takes_its_friction_limited_distance() -> None:
     a_max = min(P.mu * GRAVITY, SingleTrackConfig().brake_decel_max)  # 9.0 m/s^2 here
     assert d == pytest.approx(4.0**2 / (2 * a_max), rel=0.02)  # ~0.89 m
     assert d >= 4.0**2 / (2 * P.mu * GRAVITY)  # never shorter than the tyres allow
-    assert ph.state[3] == 0.0  # stopped, not reversing
+    assert ph.state[3] == pytest.approx(0.0, abs=1e-12)  # stopped, not reversing (round-off)
 
 
 def test_speed_never_negative_and_yaw_wrapped() -> None:

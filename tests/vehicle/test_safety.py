@@ -63,6 +63,14 @@ def test_speed_is_capped_at_v_max() -> None:
         mux.v_max = 0.0
 
 
+def test_reverse_is_capped_at_v_reverse_max() -> None:
+    car = RecordingVehicle()
+    mux = CommandMux(car, v_max=2.0, v_reverse_max=0.7)
+    assert mux.submit(Source.AUTONOMY, DriveCommand(-0.5, 0.2)) == DriveCommand(-0.5, 0.2)
+    assert mux.submit(Source.AUTONOMY, DriveCommand(-3.0, 0.0)).speed_mps == -0.7
+    assert car.sent[-1].speed_mps == -0.7
+
+
 def test_watchdog_mirrors_the_estop_flag_and_clears_it() -> None:
     car = RecordingVehicle()
     mux = CommandMux(car, v_max=2.0)
