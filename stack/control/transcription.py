@@ -284,13 +284,14 @@ class DirectTranscription:
         r_obs = cfg.obstacle_radius_m
         bound = r_obs + window.spacing_m**2 / (8.0 * r_obs)
         lbg[self._clearance_rows] = bound
-        # A start closer than r_obs (a braking stop beside a wall) would make every problem
+        # Stopped closer than r_obs (a braking stop beside a wall), every problem would be
         # infeasible from knot 1 on: the first start_relax_knots only keep the clearance the
-        # start has (deviation from the paper, README).
+        # start has (deviation from the paper, README). Moving (v >= v_min), a start that close
+        # still fails and the car brakes, as before.
         centre = 0.5 * veh.length_m - veh.rear_overhang_m
         d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
                                                x_start[1] + centre * math.sin(x_start[3])]]))[0])
-        if d0 < bound:
+        if d0 < bound and x_start[2] < veh.v_min:
             early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
             lbg[early] = max(d0 - 0.01, 0.0)
         if not np.all(np.isfinite(params)):

@@ -461,7 +461,7 @@ class TranscriptionConfig:
     check_midpoints: bool = True  # clearance also at each interval's RK4 half step
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
-    # starting closer than obstacle_radius_m, the first knots need only the start's clearance
+    # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
 
     def __post_init__(self) -> None:
