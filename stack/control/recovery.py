@@ -1,29 +1,32 @@
-"""Backing up out of a dead stop (RecoveryConfig; not in the paper, README "Deviations").
+"""Backing and turning out of a dead stop (RecoveryConfig; not in the paper, README "Deviations").
 
-The paper's pipeline only drives forward. A braking stop near a wall, or askew in front of a
-doorway, can leave no forward trajectory that meets the DT's clearance and turning limits
-(turning radius ~1.1 m), and every later cycle fails the same way. A real car backs up.
+The paper's pipeline only drives forward. A braking stop near a wall, askew in front of a
+doorway, or at the end of a dead-end corridor that the plan now leaves backwards can leave no
+forward trajectory that meets the DT's clearance and turning limits (turning radius ~1.1 m),
+and every later cycle fails the same way. A real car backs up, or turns in several moves.
 
-The manoeuvre is one reverse arc at a constant steering angle, chosen among
-``RecoveryConfig.steering_candidates`` on the latest planning map's clearance field: the car's
-footprint is swept along each arc (kinematic bicycle, v < 0) and an arc is admissible if the
-footprint never comes closer to an obstacle than ``margin_m`` (or than it already is, when it
-starts closer); the admissible arc that ends with the most clearance at the footprint centre
-wins. Following the arc back is plain: the servo first turns to the chosen angle at standstill,
-then the car reverses at ``speed_mps`` until odometry has covered ``distance_m``, slowing into
-the end. Why sweep instead of retracing the driven trail: backing along a curve swings the
-front outwards, and the first trial that retraced its trail put its front corner into the wall
-it had stopped next to.
+The manoeuvre is a sequence of constant-steering arcs, reverse first, then alternating
+direction. Each arc is chosen among ``RecoveryConfig.steering_candidates`` on the latest
+planning map's clearance field: the car's footprint is swept along it (kinematic bicycle) and
+it is admissible up to the first pose where the footprint would come closer to an obstacle
+than ``margin_m`` (or than it already is, when it starts closer), if that leaves at least
+``min_arc_m``. While the heading is within ``heading_tolerance_rad`` of the direction to the
+plan's horizon point, one reverse arc is made, the one that ends with the most clearance at the
+footprint centre; otherwise arcs turn towards that direction (a K-turn: in reverse the wheels
+point away from the turn) until the tolerance or ``max_arcs`` is reached. Why sweep instead of
+retracing the driven trail: backing along a curve swings the front outwards, and the first
+trial that retraced its trail put its front corner into the wall it had stopped next to.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from stack.core import DistanceField, DriveCommand, State
+from stack.core import DistanceField, DriveCommand, State, wrap_angle
 from stack.core.config import RecoveryConfig, VehicleConfig
 
 
@@ -44,10 +47,13 @@ def footprint_points(vehicle: VehicleConfig, x: NDArray[np.float64], y: NDArray[
     return np.stack([px, py], axis=-1)
 
 
-def reverse_arc(state: State, delta: float, distance_m: float, wheelbase_m: float,
-                step_m: float = 0.05) -> NDArray[np.float64]:
-    """(P, 3) rear-axle poses (x, y, theta) backing ``distance_m`` at constant steering ``delta``."""
-    s = -np.linspace(0.0, distance_m, max(2, int(math.ceil(distance_m / step_m)) + 1))
+def arc(state: State, delta: float, distance_m: float, wheelbase_m: float, *, reverse: bool = True,
+        step_m: float = 0.05) -> NDArray[np.float64]:
+    """(P, 3) rear-axle poses (x, y, theta) driving ``distance_m`` at constant steering ``delta``,
+    backwards when ``reverse``; the first pose is the start."""
+    s = np.linspace(0.0, distance_m, max(2, int(math.ceil(distance_m / step_m)) + 1))
+    if reverse:
+        s = -s
     kappa = math.tan(delta) / wheelbase_m
     theta = state.theta + kappa * s
     if abs(kappa) < 1e-9:
@@ -59,66 +65,118 @@ def reverse_arc(state: State, delta: float, distance_m: float, wheelbase_m: floa
     return np.stack([x, y, theta], axis=1)
 
 
-class ReverseRecovery:
-    """One backing-up manoeuvre: choose an arc, turn the wheels, reverse along it, report done."""
+@dataclass(frozen=True, slots=True)
+class Arc:
+    """One move of the manoeuvre."""
+
+    delta: float  # steering [rad]
+    length_m: float
+    reverse: bool
+
+
+class Recovery:
+    """The manoeuvre in progress: arcs chosen one after another, each followed open-loop on
+    odometry (turn the wheels at standstill, drive the arc's length, slow into its end)."""
 
     def __init__(self, config: RecoveryConfig, vehicle: VehicleConfig) -> None:
         self.config = config
         self.vehicle = vehicle
-        self._delta: float | None = None  # steering of the chosen arc [rad]; None when idle
+        self._field: DistanceField | None = None
+        self._target: float | None = None  # heading to turn to [rad]; None: one reverse arc
+        self._arc: Arc | None = None
+        self._arcs = 0
         self._last_xy = (0.0, 0.0)
         self._travelled = 0.0
         self._deadline_s = 0.0
 
     @property
     def active(self) -> bool:
-        return self._delta is not None
+        return self._arc is not None
 
-    def choose(self, field: DistanceField, state: State) -> float | None:
-        """The steering angle of the best admissible reverse arc from ``state``, or None."""
-        cfg, veh = self.config, self.vehicle
-        centre = 0.5 * veh.length_m - veh.rear_overhang_m
-        best: tuple[float, float, float] | None = None  # (end clearance, -|delta|, delta)
-        for delta in cfg.steering_candidates:
-            delta = float(np.clip(delta, veh.delta_min, veh.delta_max))
-            poses = reverse_arc(state, delta, cfg.distance_m, veh.wheelbase_m)
-            pts = footprint_points(veh, poses[:, 0], poses[:, 1], poses[:, 2])
-            clear = field.at(pts.reshape(-1, 2)).reshape(pts.shape[:2]).min(axis=1)
-            if clear[1:].min() < min(cfg.margin_m, clear[0]) - 1e-3:
-                continue
-            end = poses[-1]
-            c_end = float(field.at(np.array([[end[0] + centre * math.cos(end[2]),
-                                              end[1] + centre * math.sin(end[2])]]))[0])
-            key = (round(c_end, 3), -abs(delta), delta)
-            if best is None or key > best:
-                best = key
-        return None if best is None else best[2]
-
-    def start(self, field: DistanceField, state: State, t: float) -> bool:
-        """Begin backing up from ``state`` at time ``t``; False if no arc is admissible. A
-        manoeuvre that has not covered its distance after twice its nominal time ends there."""
-        delta = self.choose(field, state)
-        if delta is None:
-            return False
-        cfg = self.config
-        self._delta = delta
-        self._last_xy = (state.x, state.y)
-        self._travelled = 0.0
-        self._deadline_s = t + 2.0 * cfg.distance_m / cfg.speed_mps + 1.0
-        return True
+    def start(self, field: DistanceField, state: State, t: float,
+              towards_xy: tuple[float, float] | None = None) -> bool:
+        """Begin at ``state`` (time ``t``), turning towards the point ``towards_xy`` if the car
+        points more than the tolerance away from it; False if no first arc is admissible."""
+        self._field = field
+        self._target = None
+        if towards_xy is not None:
+            bearing = math.atan2(towards_xy[1] - state.y, towards_xy[0] - state.x)
+            if abs(wrap_angle(bearing - state.theta)) > self.config.heading_tolerance_rad:
+                self._target = bearing
+        self._arcs = 0
+        return self._begin(state, t, reverse=True) or (
+            self._target is not None and self._begin(state, t, reverse=False))
 
     def command(self, state: State, t: float) -> DriveCommand | None:
         """The command at ``state``; None once the manoeuvre is over."""
-        if self._delta is None:
+        current = self._arc
+        if current is None:
             return None
         cfg, veh = self.config, self.vehicle
         self._travelled += math.hypot(state.x - self._last_xy[0], state.y - self._last_xy[1])
         self._last_xy = (state.x, state.y)
-        remaining = cfg.distance_m - self._travelled
+        remaining = current.length_m - self._travelled
         if remaining <= 0.02 or t > self._deadline_s:
-            self._delta = None
+            if abs(state.v) > cfg.stopped_speed_mps:
+                return DriveCommand(0.0, current.delta, brake=True)  # stop before the next move
+            if not self._continue(state, t, reverse=not current.reverse):
+                self._arc = None
+                return None
+            current = self._arc
+            assert current is not None
+            remaining = current.length_m
+        if abs(state.delta - current.delta) > 0.02 and self._travelled < 0.02:
+            return DriveCommand(0.0, current.delta)  # turn the wheels before moving
+        speed = min(cfg.speed_mps, math.sqrt(2.0 * abs(veh.accel_min) * max(remaining, 0.0)))
+        return DriveCommand(-speed if current.reverse else speed, current.delta)
+
+    def _continue(self, state: State, t: float, reverse: bool) -> bool:
+        """Start the next arc if the heading is still off and arcs are left."""
+        if self._target is None or self._arcs >= self.config.max_arcs:
+            return False
+        if abs(wrap_angle(self._target - state.theta)) <= self.config.heading_tolerance_rad:
+            return False
+        return self._begin(state, t, reverse)
+
+    def _begin(self, state: State, t: float, reverse: bool) -> bool:
+        assert self._field is not None
+        chosen = self.choose(self._field, state, reverse, self._target)
+        if chosen is None:
+            return False
+        self._arc = chosen
+        self._arcs += 1
+        self._last_xy = (state.x, state.y)
+        self._travelled = 0.0
+        self._deadline_s = t + 2.0 * chosen.length_m / self.config.speed_mps + 1.0
+        return True
+
+    def choose(self, field: DistanceField, state: State, reverse: bool,
+               target: float | None = None) -> Arc | None:
+        """The best admissible arc from ``state``: the most heading gained towards ``target``,
+        or (no target) the most clearance at its end; None if none is admissible."""
+        cfg, veh = self.config, self.vehicle
+        centre = 0.5 * veh.length_m - veh.rear_overhang_m
+        best: tuple[tuple[float, ...], Arc] | None = None
+        for delta in cfg.steering_candidates:
+            delta = float(np.clip(delta, veh.delta_min, veh.delta_max))
+            poses = arc(state, delta, cfg.distance_m, veh.wheelbase_m, reverse=reverse)
+            pts = footprint_points(veh, poses[:, 0], poses[:, 1], poses[:, 2])
+            clear = field.at(pts.reshape(-1, 2)).reshape(pts.shape[:2]).min(axis=1)
+            bad = np.nonzero(clear[1:] < min(cfg.margin_m, clear[0]) - 1e-3)[0]
+            last = int(bad[0]) if bad.size else len(poses) - 1  # last admissible pose
+            length = cfg.distance_m * last / (len(poses) - 1)
+            if length < cfg.min_arc_m:
+                continue
+            end = poses[last]
+            if target is not None:
+                gain = abs(wrap_angle(target - state.theta)) - abs(wrap_angle(target - end[2]))
+                key: tuple[float, ...] = (round(gain, 3), length)
+            else:
+                c_end = float(field.at(np.array([[end[0] + centre * math.cos(end[2]),
+                                                  end[1] + centre * math.sin(end[2])]]))[0])
+                key = (round(c_end, 3), -abs(delta))
+            if best is None or key > best[0]:
+                best = (key, Arc(delta, length, reverse))
+        if best is None or (target is not None and best[0][0] <= 0.0):
             return None
-        if abs(state.delta - self._delta) > 0.02 and self._travelled < 0.02:
-            return DriveCommand(0.0, self._delta)  # turn the wheels before moving
-        speed = min(cfg.speed_mps, math.sqrt(2.0 * abs(veh.accel_min) * remaining))
-        return DriveCommand(-speed, self._delta)
+        return best[1]

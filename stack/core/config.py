@@ -513,27 +513,32 @@ class TrackerConfig:
 
 @dataclass(frozen=True, slots=True)
 class RecoveryConfig:
-    """Backing up out of a dead stop (stack/control/recovery.py; not in the paper).
+    """Backing and turning out of a dead stop (stack/control/recovery.py; not in the paper).
 
     The paper's car only drives forward; with a 1.1 m turning radius a braking stop close to a
-    wall or askew in a doorway leaves no forward trajectory the DT can satisfy, and the trial
-    ends as planner_failure. When the car has stood still this long with every cycle failing,
-    it backs up ``distance_m`` along the reverse arc (one of ``steering_candidates``) whose
-    swept footprint keeps ``margin_m`` on the planning map and ends with the most clearance,
-    then replans; at most ``max_attempts`` times per trial.
+    wall, askew in a doorway or in a dead end leaves no forward trajectory the DT can satisfy,
+    and the trial ends as planner_failure. When the car has stood still this long with every
+    cycle failing, it makes constant-steering arcs (reverse first) whose swept footprint keeps
+    ``margin_m`` on the planning map: one reverse arc to the most clearance, or, when the plan
+    leads more than ``heading_tolerance_rad`` away from the heading, a K-turn towards it; then
+    it replans. At most ``max_attempts`` manoeuvres per trial.
     """
 
     enabled: bool = True
     stopped_speed_mps: float = 0.05  # slower than this counts as standing still
-    after_s: float = 0.6  # stood still with failed cycles this long -> back up
-    distance_m: float = 0.8
-    speed_mps: float = 0.6  # reverse speed (<= VehicleConfig.v_reverse_max)
+    after_s: float = 0.6  # stood still with failed cycles this long -> manoeuvre
+    distance_m: float = 0.8  # longest arc [m]
+    min_arc_m: float = 0.15  # shortest arc worth making [m]
+    speed_mps: float = 0.6  # manoeuvring speed (<= VehicleConfig.v_reverse_max)
     steering_candidates: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)  # [rad]
-    margin_m: float = 0.05  # least footprint clearance along the arc [m]
+    margin_m: float = 0.05  # least footprint clearance along an arc [m]
+    heading_tolerance_rad: float = 0.8  # plan direction this far off the heading -> K-turn
+    max_arcs: int = 6  # per manoeuvre
     max_attempts: int = 5
 
     def __post_init__(self) -> None:
-        _positive(self, "stopped_speed_mps", "after_s", "distance_m", "speed_mps")
+        _positive(self, "stopped_speed_mps", "after_s", "distance_m", "min_arc_m", "speed_mps",
+                  "heading_tolerance_rad", "max_arcs")
         _nonnegative(self, "margin_m", "max_attempts")
         if not self.steering_candidates:
             raise ConfigError("RecoveryConfig.steering_candidates must not be empty")
@@ -552,7 +557,7 @@ class LoopConfig:
     map_budget_s: float = 0.10  # "budget" latencies of mapping, prediction and planning [s]
     predict_budget_s: float = 0.05
     plan_budget_s: float = 0.05
-    planner_failure_s: float = 5.0  # stopped without a usable plan this long -> planner_failure
+    planner_failure_s: float = 5.0  # stopped (not manoeuvring) without a usable plan this long -> planner_failure
     # The map starts with a look around the start pose (depth frames every 360/n degrees), as when
     # the car is carried to its start with the mapper running; 0 starts with the first frame only.
     initial_scan_frames: int = 8

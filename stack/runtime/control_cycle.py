@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stack.control.fallback import brake_along
-from stack.control.recovery import ReverseRecovery
+from stack.control.recovery import Recovery
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
@@ -75,10 +75,11 @@ class ControlCycle:
         self._previous_plan: PlanResult | None = None
         self._previous_dt: TranscriptionResult | None = None
         self._previous_traj: Trajectory | None = None
-        self.recovery = ReverseRecovery(config.recovery, config.vehicle)
+        self.recovery = Recovery(config.recovery, config.vehicle)
         self.recoveries = 0  # backing-up manoeuvres started
         self._stuck_since: float | None = None
         self._field: DistanceField | None = None  # clearance of the latest planning map
+        self._towards: tuple[float, float] | None = None  # the latest plan's horizon point
 
     def run(self, planning_map: OccupancyGrid, state: State, goal_xy: tuple[float, float], v_max: float,
             t: float) -> CycleResult:
@@ -90,6 +91,8 @@ class ControlCycle:
                                   np.asarray(goal_xy, dtype=np.float64), v_max, t)
         result = plan(problem, self.planner_config, self.rng, self._previous_plan)
         self._field = result.field
+        if result.horizon is not None:
+            self._towards = (float(result.horizon.xy[0]), float(result.horizon.xy[1]))
         t1 = time.perf_counter()
         if result.rrt.path is not None:
             self._previous_plan = result
@@ -138,9 +141,9 @@ class ControlCycle:
         Along a braking fallback (the cycle failed) the car brakes to a stop, steering as the
         tracker would along the fallback: the fallback itself only slows to v_min, and creeping
         on along a path no solve could make feasible ends in the wall it was heading for. Once it
-        has stood still with failing cycles for ``RecoveryConfig.after_s`` it backs up along its
-        along a reverse arc that keeps clear on the latest planning map (control/recovery.py),
-        and the planner takes over when that ends.
+        has stood still with failing cycles for ``RecoveryConfig.after_s`` it backs up, or
+        turns in several moves towards the latest horizon point, on arcs that keep clear on the
+        latest planning map (control/recovery.py); the planner takes over when that ends.
         """
         rec = self.config.recovery
         if self.recovery.active:
@@ -163,17 +166,12 @@ class ControlCycle:
         elif (rec.enabled and self.recoveries < rec.max_attempts and self._field is not None
               and t - self._stuck_since >= rec.after_s):
             self._stuck_since = t  # no admissible arc: look again after another after_s
-            if self.recovery.start(self._field, state, t):
+            if self.recovery.start(self._field, state, t, self._towards):
                 self.recoveries += 1
-                reverse = self.recovery.command(state, t)
-                if reverse is not None:
-                    return reverse
+                move = self.recovery.command(state, t)
+                if move is not None:
+                    return move
         return DriveCommand(0.0, command.steering_rad, brake=True)
-
-    @property
-    def recovering(self) -> bool:
-        """Backing up now (the loop reports it; plans keep being made meanwhile)."""
-        return self.recovery.active
 
 
 def state_xy(state: State) -> np.ndarray:

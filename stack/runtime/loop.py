@@ -219,7 +219,7 @@ class AutonomyLoop:
             if t >= self.timeout_s:
                 return Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s"
             if (no_plan_since is not None and t - no_plan_since >= loop.planner_failure_s
-                    and self.vehicle.state().v < 0.1):
+                    and abs(self.vehicle.state().v) < 0.1 and not self.cycle.recovery.active):
                 return Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s"
             if time.perf_counter() > wall_deadline:
                 return Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs"
