@@ -232,13 +232,19 @@ class OdometryConfig:
 
 @dataclass(frozen=True, slots=True)
 class DepthFilterConfig:
-    """Depth gradient filter of Sec. IV-A: Sobel 5x5, drop |grad| > 2 x median."""
+    """Depth gradient filter of Sec. IV-A: Sobel 5x5, drop |grad| > 2 x median (of disparity)."""
 
     enabled: bool = True
     sobel_ksize: int = 5
     median_factor: float = 2.0
+    # "depth": the gradient of the metric depth image (the paper's words); "disparity" (default,
+    # README "Deviations"): of 1 / depth, the stereo camera's native quantity, in which every
+    # plane has a constant gradient, so grazing walls and the far floor survive the cut
+    domain: str = "disparity"
 
     def __post_init__(self) -> None:
+        if self.domain not in ("depth", "disparity"):
+            raise ConfigError(f"DepthFilterConfig.domain must be 'depth' or 'disparity', got {self.domain!r}")
         if self.sobel_ksize not in (1, 3, 5, 7):
             raise ConfigError(f"DepthFilterConfig.sobel_ksize must be 1, 3, 5 or 7, got {self.sobel_ksize}")
         _positive(self, "median_factor")
@@ -557,7 +563,7 @@ class LoopConfig:
     map_budget_s: float = 0.10  # "budget" latencies of mapping, prediction and planning [s]
     predict_budget_s: float = 0.05
     plan_budget_s: float = 0.05
-    planner_failure_s: float = 5.0  # stopped (not manoeuvring) without a usable plan this long -> planner_failure
+    planner_failure_s: float = 5.0  # stopped without a usable plan this long (after any manoeuvre) -> planner_failure
     # The map starts with a look around the start pose (depth frames every 360/n degrees), as when
     # the car is carried to its start with the mapper running; 0 starts with the first frame only.
     initial_scan_frames: int = 8

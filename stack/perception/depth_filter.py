@@ -13,6 +13,16 @@ the border magnitudes would inflate the median. So before the Sobel pass every i
 takes the value of its nearest valid pixel (an edge-replicating fill), the median is taken over
 valid pixels only, and invalid pixels stay invalid. Real discontinuities between two surfaces,
 where mixed pixels live, keep their large gradient and are removed.
+
+``DepthFilterConfig.domain = "disparity"`` (the default; a deviation, README "Deviations") takes
+the same gradient of 1 / z instead of z; ``"depth"`` is the paper's literal reading. In metric
+depth a plane seen at a slant has a gradient that grows as z^2 / f (the floor: z^2 / (h f), a
+wall at lateral offset d: z^2 / (d f)), so the 2 x median cut also removes the far floor and
+walls seen at grazing angles, which in this simulator limits the mapped range to ~2 m (README,
+"Simulation results"). In disparity, the quantity a stereo camera measures, every plane has a
+constant gradient (1 / (h f), 1 / (d f)), and only discontinuities stand out against the
+median. Measured along an L-turn's route: pixels kept at 0-1 / 1-2 / 2-3 m, depth 85 / 71 /
+22 %, disparity 61 / 94 / 99 %.
 """
 
 from __future__ import annotations
@@ -50,7 +60,10 @@ def drop_mask(depth_m: NDArray[np.float32], config: DepthFilterConfig | None = N
     valid = depth > 0
     if not config.enabled or not valid.any():
         return np.zeros(depth.shape, dtype=bool)
-    mag = gradient_magnitude(depth, config.sobel_ksize)
+    signal = depth
+    if config.domain == "disparity":
+        signal = np.where(valid, 1.0 / np.where(valid, depth, 1.0), 0.0).astype(np.float32)
+    mag = gradient_magnitude(signal, config.sobel_ksize)
     threshold = config.median_factor * float(np.median(mag[valid]))
     # A tiny floor keeps exactly flat synthetic images (median 0) from losing float round-off.
     return valid & (mag > max(threshold, 1e-6))

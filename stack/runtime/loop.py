@@ -205,6 +205,8 @@ class AutonomyLoop:
                     command = self.cycle.track(self._active, state, t, self.v_max)
                     if self.cycle.recoveries != recoveries:
                         self._event("recovery", attempt=self.cycle.recoveries, x=state.x, y=state.y)
+                    if self.cycle.recovery.active and no_plan_since is not None:
+                        no_plan_since = t  # the planner gets its full time after a manoeuvre
                     self._sample_tracking(t)
                 self.vehicle.send(command)
                 self._command = command
@@ -219,7 +221,7 @@ class AutonomyLoop:
             if t >= self.timeout_s:
                 return Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s"
             if (no_plan_since is not None and t - no_plan_since >= loop.planner_failure_s
-                    and abs(self.vehicle.state().v) < 0.1 and not self.cycle.recovery.active):
+                    and abs(self.vehicle.state().v) < 0.1):
                 return Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s"
             if time.perf_counter() > wall_deadline:
                 return Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs"

@@ -74,10 +74,13 @@ def mixed_pixels(depth_m: NDArray[np.float32], jump_ratio: float = 0.15) -> NDAr
 
 
 def showcase_frame(frames: tuple[FramePair, ...]) -> int:
-    """Index of the frame in which the filter removed the most mixed-looking pixels."""
+    """Index of the frame in which the filter removed the most mixed-looking pixels (where it
+    removed none of those, the frame in which it removed the most pixels)."""
     if not frames:
         raise ValueError("showcase_frame: no frames")
     counts = [int((mixed_pixels(f.raw.depth_m) & removed_pixels(f)).sum()) for f in frames]
+    if max(counts) == 0:
+        counts = [int(removed_pixels(f).sum()) for f in frames]
     return int(np.argmax(counts))
 
 

@@ -1,6 +1,7 @@
 """The Sec. IV-A gradient filter: ghosts at depth edges go, flat walls stay, invalid pixels are inert."""
 
 import numpy as np
+import pytest
 from scipy import ndimage
 
 from stack.core import CameraIntrinsics, DepthFrame, Pose2D
@@ -60,14 +61,17 @@ def test_removes_injected_edge_ghosts_and_keeps_flat_walls() -> None:
     np.testing.assert_array_equal(out[kept_pixels], depth[kept_pixels])
 
 
-def test_threshold_is_twice_the_median_of_valid_pixels() -> None:
+@pytest.mark.parametrize("domain", ["depth", "disparity"])
+def test_threshold_is_twice_the_median_of_valid_pixels(domain: str) -> None:
     depth, _, _ = scene(np.random.default_rng(1))
-    mag = gradient_magnitude(depth, 5)
     valid = depth > 0
+    signal = depth if domain == "depth" else np.where(valid, 1.0 / np.where(valid, depth, 1.0), 0.0)
+    mag = gradient_magnitude(signal.astype(np.float32), 5)
     threshold = 2.0 * np.median(mag[valid])
-    np.testing.assert_array_equal(drop_mask(depth), valid & (mag > threshold))
-    looser = drop_mask(depth, DepthFilterConfig(median_factor=4.0))
-    assert looser.sum() < drop_mask(depth).sum()
+    cfg = DepthFilterConfig(domain=domain)
+    np.testing.assert_array_equal(drop_mask(depth, cfg), valid & (mag > threshold))
+    looser = drop_mask(depth, DepthFilterConfig(median_factor=4.0, domain=domain))
+    assert looser.sum() < drop_mask(depth, cfg).sum()
 
 
 def test_invalid_pixels_add_no_gradient() -> None:
@@ -87,3 +91,28 @@ def test_disabled_passes_the_frame_through() -> None:
 def test_empty_frame_stays_empty() -> None:
     frame = frame_of(np.zeros((H, W), dtype=np.float32))
     assert not filter_depth(frame).depth_m.any()
+
+
+def slanted_wall(depth_offset_m: float = 0.4) -> np.ndarray:
+    """A wall parallel to the optical axis, ``depth_offset_m`` to the right, 0.5-3 m ahead (the
+    inner wall of a turn seen at a grazing angle), above a floor; no return elsewhere."""
+    u = np.arange(W)[None, :] - K.cx
+    y = (np.arange(H)[:, None] - K.cy) / K.fy
+    with np.errstate(divide="ignore"):
+        wall = np.where(u > 0, depth_offset_m * K.fx / u, np.inf) * np.ones((H, 1))
+        floor = np.where(y > 0, 0.15 / y, np.inf) * np.ones((1, W))
+    z = np.minimum(wall, floor)
+    z[(z > 3.0) | (z < 0.5)] = 0.0
+    return z.astype(np.float32)
+
+
+def test_disparity_domain_keeps_a_grazing_wall_the_depth_domain_drops_and_still_drops_ghosts() -> None:
+    z = slanted_wall()
+    on_wall = (z > 2.0) & (np.abs(z - 0.4 * K.fx / np.maximum(np.arange(W) - K.cx, 1e-9)[None, :]) < 1e-4)
+    assert on_wall.sum() > 30
+    in_depth = drop_mask(z, DepthFilterConfig(domain="depth"))
+    in_disparity = drop_mask(z, DepthFilterConfig(domain="disparity"))
+    assert in_depth[on_wall].mean() > 0.5  # the paper's filter drops most of the far wall
+    assert in_disparity[on_wall].mean() < 0.1  # in disparity the plane's gradient is constant
+    depth, ghosts, _ = scene(np.random.default_rng(0))
+    assert drop_mask(depth, DepthFilterConfig(domain="disparity"))[ghosts].all()
