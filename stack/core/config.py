@@ -383,6 +383,8 @@ class PredictionTrainConfig:
     adam_beta1: float = 0.9
     seed: int = 0
     rotate: bool = True  # random-rotation augmentation of input and target together
+    # "continuous": angles uniform in [0, 2 pi); "right_angles": k x 90 degrees (walls stay crisp)
+    rotation: str = "continuous"
     max_steps: int = 0  # stop after this many optimiser steps (0: run every epoch)
     threads: int = 1  # torch CPU threads
 
@@ -392,6 +394,9 @@ class PredictionTrainConfig:
         if self.loss not in ("class_balanced", "cross_entropy"):
             raise ConfigError(f"PredictionTrainConfig.loss must be 'class_balanced' or 'cross_entropy', "
                               f"got {self.loss!r}")
+        if self.rotation not in ("continuous", "right_angles"):
+            raise ConfigError(f"PredictionTrainConfig.rotation must be 'continuous' or 'right_angles', "
+                              f"got {self.rotation!r}")
 
 
 # --------------------------------------------------------------------------- planning

@@ -57,6 +57,15 @@ def rotate_pair(inp: NDArray[np.uint8], target: NDArray[np.uint8],
     return np.ascontiguousarray(rot_in), rot_target
 
 
-def random_rotation(rng: np.random.Generator) -> float:
-    """An angle drawn uniformly from [0, 2 pi) [rad]."""
+def random_rotation(rng: np.random.Generator, mode: str = "continuous") -> float:
+    """An angle drawn uniformly from [0, 2 pi), or (``"right_angles"``) from k x 90 degrees [rad].
+
+    Continuous angles resample every wall onto the grid with nearest neighbour, so that most
+    training walls are jagged diagonals, while the maps the robot builds are world-aligned
+    (buildings mostly axis-aligned); right angles rotate exactly (``np.rot90``) and keep walls
+    as the robot sees them."""
+    if mode == "right_angles":
+        return 0.5 * math.pi * int(rng.integers(4))
+    if mode != "continuous":
+        raise ConfigError(f"random_rotation: mode must be 'continuous' or 'right_angles', got {mode!r}")
     return float(rng.uniform(0.0, 2.0 * math.pi))

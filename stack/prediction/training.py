@@ -44,13 +44,13 @@ def encode_inputs(inputs: np.ndarray, output_cells: int) -> torch.Tensor:
 
 
 def make_batch(data: WindowDataset, idx: np.ndarray, rng: np.random.Generator, rotate: bool,
-               output_cells: int) -> tuple[torch.Tensor, torch.Tensor]:
+               output_cells: int, rotation: str = "continuous") -> tuple[torch.Tensor, torch.Tensor]:
     """One-hot canvases (B, 3, 256, 256) and labels (B, 150, 150) of samples ``idx``."""
     ins, tgs = [], []
     for i in idx:
         a, t = data.inputs[i], data.targets[i]
         if rotate:
-            a, t = rotate_pair(a, t, random_rotation(rng))
+            a, t = rotate_pair(a, t, random_rotation(rng, rotation))
         ins.append(a)
         tgs.append(t)
     return encode_inputs(np.stack(ins), output_cells), torch.from_numpy(np.stack(tgs).astype(np.int64))
@@ -85,7 +85,7 @@ def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTr
             if step >= total:
                 break
             idx = order[b * train.batch_size:(b + 1) * train.batch_size]
-            x, y = make_batch(data, idx, rng, train.rotate, output_cells)
+            x, y = make_batch(data, idx, rng, train.rotate, output_cells, train.rotation)
             loss = weighted_cross_entropy(crop_logits(net(x), output_cells), y, w)
             opt.zero_grad(set_to_none=True)
             loss.backward()

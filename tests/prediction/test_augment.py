@@ -5,10 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stack.prediction.augment import rotate_classes, rotate_pair
+from stack.core import ConfigError
+from stack.core.config import PredictionTrainConfig
+from stack.prediction.augment import random_rotation, rotate_classes, rotate_pair
 from stack.prediction.encoding import FRE, IGNORE, OCC, UNK, center_crop
 
 
@@ -45,3 +48,15 @@ def test_quarter_turn_moves_plus_x_to_plus_y_and_pads_unknown_or_ignore() -> Non
     assert rtg[0, 0] == IGNORE and rtg[75, 75] == FRE  # corners came from outside the window
     assert rin[0, 0] == UNK  # ... and the robot has not seen them
     assert (rotate_classes(grid, 0.0, UNK) == grid).all()
+
+
+def test_random_rotation_modes() -> None:
+    rng = np.random.default_rng(0)
+    right = {round(random_rotation(rng, "right_angles"), 9) for _ in range(200)}
+    assert right == {round(k * math.pi / 2, 9) for k in range(4)}
+    cont = [random_rotation(rng) for _ in range(200)]
+    assert all(0.0 <= a < 2 * math.pi for a in cont) and len({round(a, 3) for a in cont}) > 150
+    with pytest.raises(ConfigError, match="mode"):
+        random_rotation(rng, "diagonal")
+    with pytest.raises(ConfigError, match="rotation"):
+        PredictionTrainConfig(rotation="diagonal")
