@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from stack.runtime.holdout import check_holdout
 from stack.runtime.missions import ExperimentSpec, TrialSpec, cell_label
 from stack.runtime.stats import wilson_interval
 
@@ -117,7 +118,7 @@ def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, exe
         r["label"] = cell_label(spec.cells[r["cell"]])
     write_csv(out_dir / "trials.csv", rows)
     cells = summarise(spec, rows)
-    write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0)
+    write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0, check_holdout(spec).line())
     plot_summary(out_dir / "success.png", spec, cells)
     return cells
 
@@ -149,8 +150,8 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
 
 
 def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary], wall_s: float,
-                  workers: int) -> None:
-    """summary.md (a Table-I-style table) and summary.csv."""
+                  workers: int, holdout: str = "") -> None:
+    """summary.md (a Table-I-style table, and the held-out verdict) and summary.csv."""
     lines = [f"# {spec.name}", "", spec.description, "",
              f"{spec.trials} trials per cell over worlds {', '.join(spec.worlds)} "
              f"(world seeds from {spec.world_seed_offset}); wall time {wall_s:.1f} s"
@@ -162,6 +163,8 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary],
         oc = ", ".join(f"{k} {v}" for k, v in sorted(s.outcomes.items()))
         lines.append(f"| {s.label} | {s.prediction} | {s.v_max:g} | {s.successes}/{s.n} | {s.rate:.2f} | "
                      f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} |")
+    if holdout:
+        lines += ["", holdout]
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")
     with (out_dir / "summary.csv").open("w", newline="") as f:
         w = csv.writer(f)
