@@ -168,6 +168,7 @@ class HardwareLoop:
         loop, safety, c = self.cfg.loop, self.safety, self.controls
         next_tick = time.monotonic()
         last_pose_at = time.monotonic()
+        manoeuvre_at = 0.0  # loop time of the latest tick spent in a recovery manoeuvre
         while True:
             t = self._now()
             if c.abort:
@@ -205,8 +206,10 @@ class HardwareLoop:
                     return None, "goal reached by odometry", True
             if t >= self.spec.timeout_s:
                 return Outcome.TIMEOUT, f"goal not reached within {self.spec.timeout_s:g} s", False
-            ok_at = self._plan_ok_at if self._plan_ok_at is not None else 0.0
-            if t - ok_at >= loop.planner_failure_s and (state is None or state.v < 0.1) and self._replans:
+            if self.cycle.recovery.active:
+                manoeuvre_at = t  # the planner gets its full time after a manoeuvre, as in simulation
+            ok_at = max(self._plan_ok_at if self._plan_ok_at is not None else 0.0, manoeuvre_at)
+            if t - ok_at >= loop.planner_failure_s and (state is None or abs(state.v) < 0.1) and self._replans:
                 return Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s", False
             next_tick += period
             delay = next_tick - time.monotonic()
