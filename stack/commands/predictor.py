@@ -45,6 +45,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     r.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     r.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
     r.set_defaults(handler=_report)
+    c = sub.add_parser(
+        "calibrate-predictor",
+        help="choose a model's occupied decision offset on validation data and store it",
+        description="Score the model's occupied-class F1 (after closing) on the hidden cells of "
+        "VALIDATION data for each offset added to the occupied logit before the argmax, and write "
+        "the best offset into the model's registry entry (decision.occupied_logit_offset), where "
+        "the runtime, eval-predictor and fine-tuning pick it up. Use data the test sets do not "
+        "contain.",
+        epilog="example:\n  prednav calibrate-predictor --model unet-w0125 --data prednav-data/datasets/val",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    c.add_argument("--model", required=True, metavar="MODEL", help="a registered model id")
+    c.add_argument("--data", nargs="+", type=Path, required=True, metavar="DIR", help="validation datasets")
+    c.add_argument("--offsets", nargs="+", type=float, default=[-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0],
+                   metavar="B", help="offsets to try (default -2 ... 1 in steps of 0.5)")
+    c.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    c.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    c.set_defaults(handler=_calibrate)
     m = sub.add_parser("models", help="list the registered map-prediction models",
                        description="The shipped model and every model in $PREDNAV_HOME/models.")
     m.add_argument("--json", action="store_true", help="print JSON")
@@ -69,7 +87,7 @@ def _eval(args: argparse.Namespace) -> int:
     model, model_id = None, "none"
     if args.model != "none":
         net, info = load_model(args.model, args.home)
-        model, model_id = WindowModel(net), info.id
+        model, model_id = WindowModel.of(net, info), info.id
     cfg = dataclasses.replace(PredictionConfig(), closing_enabled=not args.no_closing)
     bar = tqdm(total=len(data), desc="eval", unit="window", file=sys.stderr)
     last = 0
@@ -95,6 +113,41 @@ def _eval(args: argparse.Namespace) -> int:
         sys.stdout.write(f"| {name} | {o['iou']:.3f} | {o['precision']:.3f} | {o['recall']:.3f} | {o['f1']:.3f} | "
                          f"{r['occupied_within_1']['f1']:.3f} | "  # type: ignore[index]
                          f"{f['f1']:.3f} | {r['accuracy']:.3f} | {r['coverage']:.3f} |\n")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    import torch
+    from tqdm import tqdm
+
+    from stack.core import ConfigError
+    from stack.prediction.dataset import WindowDataset
+    from stack.prediction.evaluation import calibrate_offset
+    from stack.prediction.predictor import WindowModel
+    from stack.prediction.registry import load_model, set_decision
+
+    torch.set_num_threads(args.threads)
+    net, info = load_model(args.model, args.home)
+    if info.shipped:
+        raise ConfigError(f"{info.id} is the shipped model; calibrate a registered copy instead")
+    data = WindowDataset(args.data)
+    bar = tqdm(total=len(data), desc="calibrate", unit="window", file=sys.stderr)
+    last = 0
+
+    def step(done: int, total: int) -> None:
+        nonlocal last
+        bar.update(done - last)
+        last = done
+
+    scores = calibrate_offset(data, WindowModel(net), tuple(args.offsets), progress=step)
+    bar.close()
+    best = max(scores, key=lambda o: (scores[o], -abs(o)))
+    set_decision(info, {"occupied_logit_offset": best, "occupied_f1": round(scores[best], 4),
+                        "chosen_on": data.summary()["hash"],
+                        "scores": {str(o): round(f, 4) for o, f in scores.items()}})
+    sys.stdout.write("| offset | occupied F1 |\n|---|---|\n")
+    for o in sorted(scores):
+        sys.stdout.write(f"| {o:+.2f} | {scores[o]:.4f}{' (chosen)' if o == best else ''} |\n")
     return 0
 
 
@@ -125,7 +178,7 @@ def _report(args: argparse.Namespace) -> int:
     models = {}
     for m in args.models:
         net, info = load_model(m, args.home)
-        models[info.id] = WindowModel(net)
+        models[info.id] = WindowModel.of(net, info)
     sets = {}
     for item in args.sets:
         name, _, dirs = item.partition("=")

@@ -14,7 +14,7 @@ import numpy as np
 from stack.core.config import PredictionConfig
 from stack.prediction.baselines import keep_unknown, wall_extension
 from stack.prediction.dataset import WindowDataset
-from stack.prediction.encoding import classes_to_codes, codes_to_classes
+from stack.prediction.encoding import OCC, classes_to_codes, codes_to_classes
 from stack.prediction.metrics import Confusion, hidden_mask
 from stack.prediction.postprocess import close_occupied
 from stack.prediction.predictor import WindowModel
@@ -45,3 +45,28 @@ def evaluate(data: WindowDataset, model: WindowModel | None, prediction: Predict
         if progress is not None:
             progress(min(start + batch_size, n), n)
     return {name: c.report() for name, c in conf.items()}
+
+
+def calibrate_offset(data: WindowDataset, model: WindowModel, offsets: tuple[float, ...],
+                     prediction: PredictionConfig | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> dict[float, float]:
+    """Occupied F1 (after closing) on ``data``'s hidden cells for each occupied-logit offset.
+
+    The network runs once per window; each offset re-takes the argmax of the same logits."""
+    cfg = prediction or PredictionConfig()
+    conf = {o: Confusion() for o in offsets}
+    n = len(data)
+    for start in range(0, n, 16):
+        ins, tgs = data.inputs[start:start + 16], data.targets[start:start + 16]
+        mask = hidden_mask(ins, tgs)
+        logits = model.logits(classes_to_codes(ins)).numpy()
+        for o in offsets:
+            shifted = logits.copy()
+            shifted[:, OCC] += o
+            codes = classes_to_codes(shifted.argmax(axis=1).astype(np.uint8))
+            if cfg.closing_enabled:
+                codes = np.stack([close_occupied(c, cfg.closing_kernel) for c in codes])
+            conf[o].add(codes_to_classes(codes), tgs, mask)
+        if progress is not None:
+            progress(min(start + 16, n), n)
+    return {o: float(c.report()["occupied"]["f1"]) for o, c in conf.items()}  # type: ignore[index]

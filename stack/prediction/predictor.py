@@ -19,19 +19,31 @@ from stack.core import OccupancyGrid, Pose2D
 from stack.core.config import PredictionConfig, SubmapConfig
 from stack.core.interfaces import Prediction
 from stack.core.window import extract_window, input_window
-from stack.prediction.encoding import classes_to_codes, codes_to_classes
+from stack.prediction.encoding import OCC, classes_to_codes, codes_to_classes
 from stack.prediction.postprocess import close_occupied, merge
-from stack.prediction.registry import load_model
+from stack.prediction.registry import ModelInfo, load_model, occupied_offset
 from stack.prediction.training import crop_logits, encode_inputs
 from stack.prediction.unet import UNet
 
 
 class WindowModel:
-    """A U-Net as a function from 120 x 120 observed codes to 150 x 150 predicted codes."""
+    """A U-Net as a function from 120 x 120 observed codes to 150 x 150 predicted codes.
 
-    def __init__(self, net: UNet, output_cells: int = 150) -> None:
+    ``occupied_offset`` is added to the occupied logit before the argmax: the model's decision
+    threshold, chosen on validation data (``prednav calibrate-predictor``) and kept in its
+    registry entry. The class-balanced loss's extra 5x on occupied buys recall with false walls;
+    the offset moves the operating point back without retraining.
+    """
+
+    def __init__(self, net: UNet, output_cells: int = 150, occupied_offset: float = 0.0) -> None:
         self.net = net.eval().to(memory_format=torch.channels_last)
         self.output_cells = output_cells
+        self.occupied_offset = float(occupied_offset)
+
+    @classmethod
+    def of(cls, net: UNet, info: ModelInfo, output_cells: int = 150) -> WindowModel:
+        """The model with the decision offset of its registry entry (0 if it has none)."""
+        return cls(net, output_cells, occupied_offset(info))
 
     def logits(self, inputs: NDArray[np.int8]) -> torch.Tensor:
         """(B, 120, 120) ROS codes -> (B, 3, 150, 150) class logits."""
@@ -41,7 +53,10 @@ class WindowModel:
 
     def predict_codes(self, inputs: NDArray[np.int8]) -> NDArray[np.int8]:
         """(B, 120, 120) ROS codes -> (B, 150, 150) predicted ROS codes (argmax, no closing)."""
-        cls = self.logits(inputs).argmax(dim=1).numpy().astype(np.uint8)
+        logits = self.logits(inputs).numpy()
+        if self.occupied_offset:
+            logits[:, OCC] += self.occupied_offset
+        cls = logits.argmax(axis=1).astype(np.uint8)
         return classes_to_codes(cls)
 
 
@@ -91,4 +106,4 @@ def load_predictor(model: str, *, prediction: PredictionConfig | None = None, su
     """
     submap = submap or SubmapConfig()
     net, info = load_model(model, home, submap)
-    return UNetPredictor(WindowModel(net, submap.output_cells), info.id, prediction, submap)
+    return UNetPredictor(WindowModel.of(net, info, submap.output_cells), info.id, prediction, submap)

@@ -134,6 +134,19 @@ def register(checkpoint: Path, model_id: str, meta: dict[str, Any], home: Path |
     return ModelInfo(model_id, checkpoint, checkpoint.parent.resolve() == SHIPPED_DIR, doc)
 
 
+def occupied_offset(info: ModelInfo) -> float:
+    """The model's decision offset on the occupied logit (``decision.occupied_logit_offset``)."""
+    return float((info.meta.get("decision") or {}).get("occupied_logit_offset", 0.0))
+
+
+def set_decision(info: ModelInfo, decision: dict[str, Any]) -> ModelInfo:
+    """Store a calibrated decision rule in the model's metadata (the checkpoint is untouched)."""
+    js = info.path.with_suffix(".json")
+    doc = {**info.meta, "decision": decision}
+    js.write_text(json.dumps(doc, indent=1) + "\n")
+    return ModelInfo(info.id, info.path, info.shipped, doc)
+
+
 def _info(js: Path, shipped: bool) -> ModelInfo:
     try:
         doc = json.loads(js.read_text())

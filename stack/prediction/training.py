@@ -141,6 +141,9 @@ def train_model(data_dirs: Sequence[Path], model_id: str, *, prediction: Predict
         "parameters": parameter_count(net),
         "torch": str(torch.__version__),
     }
+    if base is not None and base_info.meta.get("decision"):
+        # a fine-tuned model keeps its base's calibrated decision rule until recalibrated
+        meta["decision"] = {**base_info.meta["decision"], "inherited_from": base_info.id}
     t0 = time.perf_counter()
 
     def checkpoint(epoch: int, history: list[float]) -> None:

@@ -73,11 +73,11 @@ def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, b
     train = train or PredictionTrainConfig(epochs=1, max_steps=500, lr=2e-4, seed=seed)
     train_model([train_dir], model_id, prediction=PredictionConfig(cb_beta=beta), train=train, home=home,
                 base=base, progress=train_progress)
-    new_net, _ = load_model(model_id, home)
+    new_net, new_info = load_model(model_id, home)
     say("evaluating")
     data = WindowDataset([eval_dir])
-    before = evaluate(data, WindowModel(base_net))
-    after = evaluate(data, WindowModel(new_net))
+    before = evaluate(data, WindowModel.of(base_net, base_info))
+    after = evaluate(data, WindowModel.of(new_net, new_info))
     scores = {"base": before["model"], "adapted": after["model"],
               "wall_extension": after["wall_extension"], "keep_unknown": after["keep_unknown"]}
     report = root / "report.json"

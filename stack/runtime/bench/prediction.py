@@ -52,8 +52,8 @@ def _forward(width: float | None) -> Callable[[], object]:
     from stack.prediction.unet import UNet
 
     torch.set_num_threads(1)
-    net = load_model("zero-shot")[0] if width is None else UNet(PredictionConfig(width=width))
-    model = WindowModel(net)
+    net, info = load_model("zero-shot") if width is None else (UNet(PredictionConfig(width=width)), None)
+    model = WindowModel(net) if info is None else WindowModel.of(net, info)
     cycle = itertools.cycle(_windows())
     return lambda: model.predict_codes(next(cycle)[None])
 
