@@ -44,16 +44,27 @@ def _run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     train = PredictionTrainConfig(epochs=100, max_steps=args.max_steps, lr=args.lr, seed=args.seed,
                                   threads=args.threads)
-    bar = tqdm(desc=f"fine-tune {args.id}", unit="step", file=sys.stderr, total=args.max_steps)
+    bars: dict[str, tqdm] = {}
+
+    def stage(msg: str) -> None:
+        for b in bars.values():
+            b.close()
+        bars.clear()
+        tqdm.write(f"adapt: {msg}", file=sys.stderr)
+
+    def world(name: str, n: int) -> None:
+        bars.setdefault("collect", tqdm(desc="collect", unit="world", file=sys.stderr)).update(1)
 
     def step(i: int, total: int, loss: float) -> None:
+        bar = bars.setdefault("train", tqdm(desc=f"fine-tune {args.id}", unit="step", total=total,
+                                            file=sys.stderr))
         bar.set_postfix(loss=f"{loss:.4f}")
         bar.update(1)
 
     report = adapt(args.worlds, args.eval_worlds, args.id, base=args.base, home=args.home,
-                   speed_mps=args.speed, seed=args.seed, train=train,
-                   progress=lambda msg: tqdm.write(f"adapt: {msg}", file=sys.stderr), train_progress=step)
-    bar.close()
+                   speed_mps=args.speed, seed=args.seed, train=train, progress=stage,
+                   collect_progress=world, train_progress=step)
+    stage("done")
     sys.stdout.write(f"{report.model_id} (from {report.base}): {report.train_samples} training pairs, "
                      f"{report.eval_samples} evaluation pairs\n{report.table()}\nreport: {report.report}\n")
     return 0

@@ -52,9 +52,11 @@ class AdaptReport:
 def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, base: str = "zero-shot",
           home: Path | None = None, speed_mps: float = 1.0, seed: int = 0,
           train: PredictionTrainConfig | None = None, progress: Callable[[str], None] | None = None,
+          collect_progress: Callable[[str, int], None] | None = None,
           train_progress: Progress | None = None) -> AdaptReport:
     """Collect in ``worlds``, fine-tune ``base`` into ``model_id``, evaluate on ``eval_worlds``;
-    ``progress`` hears each stage, ``train_progress`` each training step."""
+    ``progress`` hears each stage, ``collect_progress`` each world driven, ``train_progress``
+    each training step."""
     if not worlds or not eval_worlds:
         raise ConfigError("adapt: give at least one world to learn from and one to evaluate on")
     overlap = sorted(set(worlds) & set(eval_worlds))
@@ -64,9 +66,9 @@ def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, b
     root = prednav_home(home) / "datasets" / f"adapt-{model_id}"
     train_dir, eval_dir = root / "train", root / "eval"
     say(f"collecting {len(worlds)} world(s) at {speed_mps:g} m/s")
-    got = collect(worlds, train_dir, speed_mps=speed_mps, seed=seed)
+    got = collect(worlds, train_dir, speed_mps=speed_mps, seed=seed, progress=collect_progress)
     say(f"collecting {len(eval_worlds)} evaluation world(s)")
-    held = collect(eval_worlds, eval_dir, speed_mps=speed_mps, seed=seed + 50_000)
+    held = collect(eval_worlds, eval_dir, speed_mps=speed_mps, seed=seed + 50_000, progress=collect_progress)
     base_net, base_info = load_model(base, home)
     beta = base_info.meta.get("train", {}).get("cb_beta", PredictionConfig().cb_beta)
     say(f"fine-tuning {base_info.id} -> {model_id}")
