@@ -100,7 +100,8 @@ def _run_ray(jobs: list[tuple[int, int, TrialSpec, str | None]], address: str | 
 def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, executor: str = "local",
                    address: str | None = None, keep_logs: bool = True,
                    progress: Callable[[dict[str, Any]], None] | None = None) -> list[CellSummary]:
-    """Run every trial and write trials.csv, summary.md, summary.csv and success.png to out_dir."""
+    """Run every trial and write trials.csv, summary.md, summary.csv and success.png to out_dir
+    (and success_vs_vmax.png for a speed sweep)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     log_dir = str(out_dir / "logs") if keep_logs else None
     jobs = [(c, i, t, log_dir) for c, i, t in spec.trial_specs()]
@@ -120,6 +121,7 @@ def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, exe
     cells = summarise(spec, rows)
     write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0, check_holdout(spec).line())
     plot_summary(out_dir / "success.png", spec, cells)
+    plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, cells)
     return cells
 
 
@@ -198,3 +200,33 @@ def plot_summary(path: Path, spec: ExperimentSpec, cells: list[CellSummary]) -> 
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def plot_speed_sweep(path: Path, spec: ExperimentSpec, cells: list[CellSummary]) -> bool:
+    """Success rate against v_max, one line per prediction mode with 95% Wilson bands, when some
+    mode was run at three or more speeds (a sweep); False (nothing written) otherwise."""
+    modes: dict[str, list[CellSummary]] = {}
+    for c in cells:
+        modes.setdefault(c.prediction, []).append(c)
+    if not any(len({c.v_max for c in cs}) >= 3 for cs in modes.values()):
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6), dpi=120)
+    for mode, cs in modes.items():
+        cs = sorted(cs, key=lambda c: c.v_max)
+        v = [c.v_max for c in cs]
+        ax.plot(v, [c.rate for c in cs], "o-", label=mode)
+        ax.fill_between(v, [c.ci_low for c in cs], [c.ci_high for c in cs], alpha=0.15)
+    ax.set_xlabel("v_max [m/s]")
+    ax.set_ylabel("success rate (95% Wilson CI)")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=8)
+    ax.set_title(spec.name, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return True

@@ -40,3 +40,18 @@ def test_batch_is_deterministic_whatever_the_worker_count(tmp_path: Path) -> Non
     one = [tuple(r[k] for k in keys) for r in _rows(tmp_path / "one")]
     two = [tuple(r[k] for k in keys) for r in _rows(tmp_path / "two")]
     assert one == two
+
+
+def test_speed_sweep_plot_only_for_sweeps(tmp_path: Path) -> None:
+    from stack.runtime.experiment import CellSummary, plot_speed_sweep
+
+    def cell(mode: str, v: float, k: int) -> CellSummary:
+        return CellSummary(label=f"{mode} @ {v}", prediction=mode, v_max=v, successes=k, n=10, rate=k / 10,
+                           ci_low=max(k / 10 - 0.2, 0.0), ci_high=min(k / 10 + 0.2, 1.0),
+                           mean_time_to_goal_s=None, outcomes={"success": k})
+
+    sweep = [cell(m, v, k) for m in ("none", "zero-shot") for v, k in ((2.0, 9), (3.0, 7), (4.0, 4))]
+    assert plot_speed_sweep(tmp_path / "s.png", SPEC, sweep)
+    assert (tmp_path / "s.png").stat().st_size > 1000
+    assert not plot_speed_sweep(tmp_path / "t.png", SPEC, sweep[:2])  # two speeds: not a sweep
+    assert not (tmp_path / "t.png").exists()
