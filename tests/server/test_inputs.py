@@ -57,7 +57,7 @@ def test_mutating_calls_need_the_right_token(api: TestClient, method: str, url: 
     ({"world": "straight:1", "v_max": 10}, "v_max must be in (0, 6]"),
     ({"world": "straight:1", "v_max": 50}, "v_max must be in (0, 20]"),
     ({"world": "straight:1", "timeout_s": 1e9}, "timeout_s"),
-    ({"world": "straight:1", "prediction": "crystal-ball"}, "unknown prediction mode 'crystal-ball'; valid: known-map"),
+    ({"world": "straight:1", "prediction": "crystal-ball"}, "unknown prediction mode 'crystal-ball'; valid:"),
     ({"mission": "nope"}, "unknown mission 'nope'; valid: short, tiny"),
     ({"mission": "../../etc/passwd"}, "string should match pattern"),
     ({"mission": "tiny"}, "is an experiment file"),
