@@ -14,7 +14,11 @@ Per frame (``integrate``):
 3. Cells of obstacle points are hits. Free space is ray-traced from the camera to every obstacle
    cell and every floor cell (Grid/RayTracing); floor cells are free too. Pixels with no return
    mark nothing, so nothing beyond the range limit becomes known. Each cell is updated at most
-   once per frame, and a hit wins over a miss in the same frame.
+   once per frame, and a hit wins over a miss in the same frame. All pixels of one image column
+   lie in one vertical plane through the camera, so their 2-D rays are collinear: one ray per
+   column, to its farthest point, crosses the cells of all the others (the same free cells at a
+   fraction of the cost; with the disparity-domain filter keeping the far floor, tracing every
+   floor cell had doubled the per-frame time).
 4. Log-odds update with clamping, RTAB-Map's defaults: hit +0.85 (p = 0.7), miss -0.4 (p = 0.4),
    clamped to [-2.0, 3.5] (p in [0.12, 0.97]).
 
@@ -119,7 +123,7 @@ class OccupancyMapper:
         cfg = self.config
         res = cfg.resolution_m
         cam = frame.pose_world
-        pts_cam = self._back_project(frame)  # (N, 3) forward, left, up [m]
+        pts_cam, column = self._back_project(frame)  # (N, 3) forward, left, up [m]; (N,) image column
         if pts_cam.shape[0] == 0:
             return
         up = pts_cam[:, 2] + frame.height_m
@@ -131,7 +135,7 @@ class OccupancyMapper:
         push = np.where(obstacle, 0.5 * res / np.maximum(horiz, 1e-9), 0.0)
         xy = cam.transform(fwd_left * (1.0 + push)[:, None])
         keep = obstacle | floor
-        xy, obstacle = xy[keep], obstacle[keep]
+        xy, obstacle, column, horiz = xy[keep], obstacle[keep], column[keep], horiz[keep]
         if xy.shape[0] == 0:
             return
         lo = np.minimum(xy.min(axis=0), cam.xy) - res
@@ -146,9 +150,12 @@ class OccupancyMapper:
         flat = cells[:, 1] * win.shape[1] + cells[:, 0]
         hit_flat = np.unique(flat[obstacle])
         floor_flat = np.unique(flat[~obstacle])
-        targets = np.concatenate([hit_flat, floor_flat])
+        order = np.lexsort((horiz, column))  # by column, then distance: the last of a column is farthest
+        last = np.r_[column[order][1:] != column[order][:-1], True]
+        targets = np.unique(flat[order[last]])
         cam_g = (cam.xy - self._origin) / res - np.array([c0, r0])
         miss_rows, miss_cols = _trace(cam_g, targets, win.shape[1])
+        # a ray passes the cells of the column's nearer hits; those stay hits (hit wins below)
         misses = (np.concatenate([miss_rows, floor_flat // win.shape[1]]),
                   np.concatenate([miss_cols, floor_flat % win.shape[1]]))
         hits = (hit_flat // win.shape[1], hit_flat % win.shape[1])
@@ -162,8 +169,9 @@ class OccupancyMapper:
         codes.flags.writeable = False  # OccupancyGrid keeps read-only arrays without a copy
         return OccupancyGrid(codes, self.config.resolution_m, Pose2D(*self.origin_xy, 0.0))
 
-    def _back_project(self, frame: DepthFrame) -> NDArray[np.float64]:
-        """(N, 3) forward, left, up-relative-to-camera points of the strided valid pixels [m]."""
+    def _back_project(self, frame: DepthFrame) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+        """(N, 3) forward, left, up-relative-to-camera points of the strided valid pixels [m],
+        and (N,) the image column of each."""
         k = frame.intrinsics
         if k not in self._rays:
             s = self.config.pixel_stride
@@ -173,10 +181,10 @@ class OccupancyMapper:
         left_n, up_n, vi, ui = self._rays[k]
         z = frame.depth_m[vi, ui].astype(np.float64)
         valid = z > 0
-        z, left_n, up_n = z[valid], left_n[valid], up_n[valid]
+        z, left_n, up_n, col = z[valid], left_n[valid], up_n[valid], ui[valid]
         pts = np.stack([z, left_n * z, up_n * z], axis=1)
         in_range = np.einsum("ij,ij->i", pts, pts) <= self.config.range_max_m ** 2
-        return pts[in_range]
+        return pts[in_range], col[in_range]
 
     def _ensure_covers(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
         """Grow the grid (by margin_m, on the same lattice) so that it covers [lo, hi]."""
