@@ -1,11 +1,14 @@
-"""``prednav eval-predictor`` and ``prednav models``: held-out metrics and the model registry."""
+"""``prednav eval-predictor``, ``predictor-report``, ``calibrate-predictor`` and ``models``:
+held-out metrics, the decision offset and the model registry."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -74,7 +77,6 @@ def _eval(args: argparse.Namespace) -> int:
     import dataclasses
 
     import torch
-    from tqdm import tqdm
 
     from stack.core.config import PredictionConfig
     from stack.prediction.dataset import WindowDataset
@@ -89,14 +91,7 @@ def _eval(args: argparse.Namespace) -> int:
         net, info = load_model(args.model, args.home)
         model, model_id = WindowModel.of(net, info), info.id
     cfg = dataclasses.replace(PredictionConfig(), closing_enabled=not args.no_closing)
-    bar = tqdm(total=len(data), desc="eval", unit="window", file=sys.stderr)
-    last = 0
-
-    def step(done: int, total: int) -> None:
-        nonlocal last
-        bar.update(done - last)
-        last = done
-
+    bar, step = _window_bar(len(data), "eval")
     result = evaluate(data, model, cfg, progress=step)
     bar.close()
     doc = {"model": model_id, "data": [str(d) for d in args.data], "samples": len(data),
@@ -116,9 +111,23 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _window_bar(total: int, desc: str) -> tuple[Any, Callable[[int, int], None]]:
+    """A progress bar over ``total`` windows and the (done, total) callback that advances it."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="window", file=sys.stderr)
+    last = 0
+
+    def step(done: int, _total: int) -> None:
+        nonlocal last
+        bar.update(done - last)
+        last = done
+
+    return bar, step
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     import torch
-    from tqdm import tqdm
 
     from stack.core import ConfigError
     from stack.prediction.dataset import WindowDataset
@@ -131,14 +140,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     if info.shipped:
         raise ConfigError(f"{info.id} is the shipped model; calibrate a registered copy instead")
     data = WindowDataset(args.data)
-    bar = tqdm(total=len(data), desc="calibrate", unit="window", file=sys.stderr)
-    last = 0
-
-    def step(done: int, total: int) -> None:
-        nonlocal last
-        bar.update(done - last)
-        last = done
-
+    bar, step = _window_bar(len(data), "calibrate")
     scores = calibrate_offset(data, WindowModel(net), tuple(args.offsets), progress=step)
     bar.close()
     best = max(scores, key=lambda o: (scores[o], -abs(o)))
