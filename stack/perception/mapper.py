@@ -148,8 +148,8 @@ class OccupancyMapper:
         g = (xy - self._origin) / res - np.array([c0, r0])  # window grid coordinates [cells]
         cells = np.floor(g).astype(np.intp)
         flat = cells[:, 1] * win.shape[1] + cells[:, 0]
-        hit_flat = np.unique(flat[obstacle])
-        floor_flat = np.unique(flat[~obstacle])
+        hit_flat = flat[obstacle]  # duplicates are fine: update_log_odds updates each cell once
+        floor_flat = flat[~obstacle]
         order = np.lexsort((horiz, column))  # by column, then distance: the last of a column is farthest
         last = np.r_[column[order][1:] != column[order][:-1], True]
         targets = np.unique(flat[order[last]])
