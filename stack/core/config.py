@@ -46,24 +46,29 @@ def from_mapping(cls: type[C], data: Mapping[str, Any], where: str = "") -> C:
 
     Nested config dataclasses are built recursively; lists become tuples.
     """
+    kwargs = {key: (from_mapping(hint, value, name) if _is_config(hint) else _coerce(value, hint, name))
+              for key, value, hint, name in _checked_items(cls, data, where)}
+    return cls(**kwargs)
+
+
+def _is_config(hint: Any) -> bool:
+    return dataclasses.is_dataclass(hint) and isinstance(hint, type)
+
+
+def _checked_items(cls: type, data: Mapping[str, Any], where: str) -> list[tuple[str, Any, Any, str]]:
+    """(key, value, type hint, dotted name) of each entry of ``data`` for config class ``cls``,
+    after refusing a non-table and any key ``cls`` does not have (the message lists the valid)."""
     prefix = f"{where}." if where else ""
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where or cls.__name__}: expected a table, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(fields))
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
     if unknown:
         raise ConfigError(
             f"unknown key(s) {', '.join(prefix + k for k in unknown)}; valid: {', '.join(sorted(fields))}"
         )
     hints = typing.get_type_hints(cls)
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        hint = hints[key]
-        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
-            kwargs[key] = from_mapping(hint, value, prefix + key)
-            continue
-        kwargs[key] = _coerce(value, hint, prefix + key)
-    return cls(**kwargs)
+    return [(key, value, hints[key], prefix + key) for key, value in data.items()]
 
 
 def with_overrides(cfg: C, data: Mapping[str, Any], where: str = "") -> C:
@@ -73,23 +78,9 @@ def with_overrides(cfg: C, data: Mapping[str, Any], where: str = "") -> C:
     the field, and each replaced config's ``__post_init__`` validates the result. Experiment
     cells use this for ablations (e.g. ``{depth_filter = {enabled = false}}``).
     """
-    prefix = f"{where}." if where else ""
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where or type(cfg).__name__}: expected a table, got {type(data).__name__}")
-    fields = {f.name for f in dataclasses.fields(cfg)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - fields)
-    if unknown:
-        raise ConfigError(
-            f"unknown key(s) {', '.join(prefix + k for k in unknown)}; valid: {', '.join(sorted(fields))}"
-        )
-    hints = typing.get_type_hints(type(cfg))
-    changes: dict[str, Any] = {}
-    for key, value in data.items():
-        hint = hints[key]
-        if dataclasses.is_dataclass(hint) and isinstance(hint, type):
-            changes[key] = with_overrides(getattr(cfg, key), value, prefix + key)
-        else:
-            changes[key] = _coerce(value, hint, prefix + key)
+    changes = {key: (with_overrides(getattr(cfg, key), value, name) if _is_config(hint)
+                     else _coerce(value, hint, name))
+               for key, value, hint, name in _checked_items(type(cfg), data, where)}
     try:
         return dataclasses.replace(cfg, **changes)  # type: ignore[type-var]
     except ConfigError as exc:
