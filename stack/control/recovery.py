@@ -155,7 +155,7 @@ class Recovery:
         """The best admissible arc from ``state``: the most heading gained towards ``target``,
         or (no target) the most clearance at its end; None if none is admissible."""
         cfg, veh = self.config, self.vehicle
-        centre = 0.5 * veh.length_m - veh.rear_overhang_m
+        centre = veh.centre_offset_m
         best: tuple[tuple[float, ...], Arc] | None = None
         for delta in cfg.steering_candidates:
             delta = float(np.clip(delta, veh.delta_min, veh.delta_max))

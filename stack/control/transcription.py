@@ -172,7 +172,7 @@ class DirectTranscription:
         # Clearance is required at the footprint's centre, ``centre`` ahead of the rear axle: the
         # car's circumradius there (~0.31 m) lies inside the 0.35 m obstacle radius, whereas at the
         # rear axle the front bumper would stick out ~0.47 m.
-        centre = 0.5 * veh.length_m - veh.rear_overhang_m
+        centre = veh.centre_offset_m
 
         def centre_xy(x: ca.SX) -> ca.SX:
             return ca.vertcat(x[0] + centre * ca.cos(x[3]), x[1] + centre * ca.sin(x[3]))
@@ -288,12 +288,13 @@ class DirectTranscription:
         # infeasible from knot 1 on: the first start_relax_knots only keep the clearance the
         # start has (deviation from the paper, README). Moving (v >= v_min), a start that close
         # still fails and the car brakes, as before.
-        centre = 0.5 * veh.length_m - veh.rear_overhang_m
-        d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
-                                               x_start[1] + centre * math.sin(x_start[3])]]))[0])
-        if d0 < bound and x_start[2] < veh.v_min:
-            early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
-            lbg[early] = max(d0 - 0.01, 0.0)
+        if x_start[2] < veh.v_min:
+            centre = veh.centre_offset_m
+            d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
+                                                   x_start[1] + centre * math.sin(x_start[3])]]))[0])
+            if d0 < bound:
+                early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
+                lbg[early] = max(d0 - 0.01, 0.0)
         if not np.all(np.isfinite(params)):
             # Fatrop loops on NaN parameters instead of failing; never hand it any.
             log.warning("DT skipped: the clearance window holds non-finite values")

@@ -144,6 +144,11 @@ class VehicleConfig:
     delta_min: float = -0.3  # steering bounds [rad]
     delta_max: float = 0.3
 
+    @property
+    def centre_offset_m(self) -> float:
+        """The footprint's geometric centre ahead of the rear axle [m] (0.165 m by default)."""
+        return 0.5 * self.length_m - self.rear_overhang_m
+
     def __post_init__(self) -> None:
         _positive(self, "wheelbase_m", "length_m", "width_m", "v_min", "v_ceiling")
         _nonnegative(self, "rear_overhang_m", "v_reverse_max")
