@@ -11,7 +11,6 @@ summary. Every way a file can be wrong raises ``ModelError`` with the path and t
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import torch
 
 from stack.core import ConfigError, ModelError
 from stack.core.config import PredictionConfig, SubmapConfig
+from stack.prediction.dataset import file_sha256
 from stack.prediction.unet import CANVAS, UNet
 
 FORMAT = "prednav-unet/1"
@@ -78,12 +78,3 @@ def load_checkpoint(path: Path) -> tuple[UNet, dict[str, Any]]:
                          f"(width {meta['model'].get('width')}): {str(exc).splitlines()[0]}") from None
     net.eval()
     return net, meta
-
-
-def file_sha256(path: Path) -> str:
-    """sha256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()

@@ -52,7 +52,7 @@ def write_shard(out_dir: Path, index: int, inputs: NDArray[np.int8], targets: ND
     name = f"shard-{index:05d}.npz"
     path = out_dir / name
     np.savez_compressed(path, inputs=inputs, targets=targets)
-    return name, _sha256(path)
+    return name, file_sha256(path)
 
 
 def write_manifest(out_dir: Path, shards: list[dict[str, Any]], samples: list[dict[str, Any]],
@@ -103,7 +103,7 @@ class WindowDataset:
             self.manifests.append(m)
             for s in m["shards"]:
                 path = Path(d) / s["file"]
-                if _sha256(path) != s["sha256"]:
+                if file_sha256(path) != s["sha256"]:
                     raise ModelError(f"{path}: sha256 differs from the manifest (shard changed or corrupt)")
                 with np.load(path) as z:
                     ins.append(codes_to_classes(z["inputs"]))
@@ -143,7 +143,8 @@ def combined_hash(manifests: Sequence[dict[str, Any]]) -> str:
     return hashlib.sha256("\n".join(hashes).encode()).hexdigest()
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """sha256 of a file's bytes (shards here, checkpoints in checkpoint.py)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
