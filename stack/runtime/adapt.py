@@ -72,7 +72,8 @@ def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, b
     base_net, base_info = load_model(base, home)
     beta = base_info.meta.get("train", {}).get("cb_beta", PredictionConfig().cb_beta)
     say(f"fine-tuning {base_info.id} -> {model_id}")
-    train = train or PredictionTrainConfig(epochs=1, max_steps=500, lr=2e-4, seed=seed)
+    # a step budget, not epochs: adaptation data sets differ in size (epochs only bound it)
+    train = train or PredictionTrainConfig(epochs=100, max_steps=500, lr=2e-4, seed=seed)
     train_model([train_dir], model_id, prediction=PredictionConfig(cb_beta=beta), train=train, home=home,
                 base=base, progress=train_progress)
     new_net, new_info = load_model(model_id, home)

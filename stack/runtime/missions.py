@@ -78,7 +78,8 @@ class TrialSpec:
             raise ConfigError(f"latency must be 'measured' or 'budget', got {self.latency!r}")
         if not self.prediction:
             raise ConfigError("prediction must be 'none', 'zero-shot', 'oracle' or a model id")
-        with_overrides(StackConfig(), self.config, "config")
+        if self.config:
+            with_overrides(StackConfig(), self.config, "config")
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +107,8 @@ class CellSpec:
     config: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        with_overrides(StackConfig(), self.config, "config")
+        if self.config:
+            with_overrides(StackConfig(), self.config, "config")
 
 
 @dataclass(frozen=True, slots=True)
