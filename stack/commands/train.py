@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from stack.core.config import INPUT_PRIORS
+
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", nargs="+", type=Path, required=True, metavar="DIR",
@@ -43,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     _common(t)
     t.add_argument("--width", type=float, default=1.0, help="filter multiplier; 1.0 is the paper's network")
+    t.add_argument("--input-prior", choices=INPUT_PRIORS, default="none",
+                   help="extra input channel: 'wall_extension' feeds the wall-extension baseline's filled "
+                   "cells to the network (default none: the paper's one-hot input)")
     _beta(t)
     t.set_defaults(handler=_train, base=None)
     f = sub.add_parser(
@@ -55,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     f.add_argument("--base", required=True, metavar="MODEL", help="registered model id or 'zero-shot'")
     _common(f)
     _beta(f)
-    f.set_defaults(handler=_train, width=None)
+    f.set_defaults(handler=_train, width=None, input_prior=None)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -73,7 +78,7 @@ def _train(args: argparse.Namespace) -> int:
                                   threads=args.threads)
     pred = PredictionConfig()
     if args.width is not None:
-        pred = dataclasses.replace(pred, width=args.width)
+        pred = dataclasses.replace(pred, width=args.width, input_prior=args.input_prior)
     if args.beta is not None:
         pred = dataclasses.replace(pred, cb_beta=args.beta)
     bar = tqdm(desc=args.id, unit="step", file=sys.stderr)

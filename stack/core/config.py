@@ -346,6 +346,9 @@ class WorldConfig:
 # --------------------------------------------------------------------------- prediction
 
 
+INPUT_PRIORS = ("none", "wall_extension")
+
+
 @dataclass(frozen=True, slots=True)
 class PredictionConfig:
     """The U-Net of Sec. IV-A-1..3 and its post-processing."""
@@ -358,9 +361,14 @@ class PredictionConfig:
     cb_beta: float = 0.9999  # Cui et al. 2019 effective-number beta
     closing_kernel: int = 5  # morphological closing of the predicted occupied class
     closing_enabled: bool = True
+    # extra input channel (a deviation from the paper's one-hot input, see stack/prediction/unet.py):
+    # "none" = the paper; "wall_extension" = the hidden cells the wall-extension baseline fills
+    input_prior: str = "none"
 
     def __post_init__(self) -> None:
         _positive(self, "width", "occupied_weight", "closing_kernel")
+        if self.input_prior not in INPUT_PRIORS:
+            raise ConfigError(f"PredictionConfig.input_prior must be one of {INPUT_PRIORS}, got {self.input_prior!r}")
         if not 0 <= self.cb_beta < 1:
             raise ConfigError(f"PredictionConfig.cb_beta must be in [0, 1), got {self.cb_beta}")
         if len(self.encoder_filters) != 7 or len(self.decoder_filters) != 7:

@@ -14,6 +14,8 @@ cell stays unknown (the baseline predicts walls, not free space).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -36,32 +38,60 @@ def _line_kernel(d: tuple[int, int], n: int) -> NDArray[np.uint8]:
     return k
 
 
-def _shift(mask: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
-    """``mask`` moved by (dr, dc) cells; cells shifted in from outside are False."""
-    out = np.zeros_like(mask)
-    h, w = mask.shape
-    out[max(dr, 0):h + min(dr, 0), max(dc, 0):w + min(dc, 0)] = \
-        mask[max(-dr, 0):h + min(-dr, 0), max(-dc, 0):w + min(-dc, 0)]
-    return out
+@lru_cache(maxsize=8)
+def _lines(n: int, d: tuple[int, int]) -> NDArray[np.intp]:
+    """Flat indices of the cells of every line of an n x n grid along ``d``, in walking order.
+
+    Rows of the result are lines (rows, columns, diagonals or anti-diagonals); short diagonals
+    are padded with ``n * n``, an index past the grid that callers map to a known, non-wall cell.
+    """
+    r, c = np.indices((n, n))
+    if d == (0, 1):
+        key, pos = r, c
+    elif d == (1, 0):
+        key, pos = c, r
+    elif d == (1, 1):
+        key, pos = c - r + n - 1, r
+    else:
+        key, pos = r + c, r
+    lines = np.full((int(key.max()) + 1, n), n * n, dtype=np.intp)
+    order = np.lexsort((pos.ravel(), key.ravel()))
+    k = key.ravel()[order]
+    slot = np.arange(k.size) - np.searchsorted(k, k)
+    lines[k, slot] = order
+    return lines
+
+
+def _filled_after_walls(known: NDArray[np.bool_], run: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """(lines, L) mask of unknown cells whose nearest known cell before them is a wall-run cell.
+
+    A known cell at position j carries 2 j + run; the running maximum along the line is then the
+    nearest known cell before each cell, its lowest bit whether that cell is a wall run."""
+    code = np.where(known, 2 * np.arange(known.shape[1], dtype=np.int16) + run, np.int16(-1))
+    last = np.maximum.accumulate(code, axis=1)
+    return (last & 1).astype(bool) & (last >= 0) & ~known
 
 
 def extend_walls(canvas: NDArray[np.uint8], min_run: int = 9) -> NDArray[np.uint8]:
-    """(N, N) classes with straight observed walls extended through unknown cells (see module doc)."""
+    """(N, N) classes with straight observed walls extended through unknown cells (see module doc).
+
+    Walking along a line, the extension fills an unknown cell exactly when the nearest known cell
+    before it is part of a wall run; so each line is one running maximum (no cell-by-cell
+    front), which keeps the baseline cheap enough to feed the network (stack/prediction/unet.py).
+    """
+    n = canvas.shape[0]
     occ = (canvas == OCC).astype(np.uint8)
-    unknown = canvas == UNK
-    out = canvas.copy()
+    known = np.append(canvas.ravel() != UNK, True)
+    out = canvas.copy().ravel()
     for d in DIRECTIONS:
         run = cv2.morphologyEx(occ, cv2.MORPH_OPEN, _line_kernel(d, min_run)).astype(bool)
         if not run.any():
             continue
-        for sign in (1, -1):
-            front = run
-            for _ in range(canvas.shape[0]):
-                front = _shift(front, sign * d[0], sign * d[1]) & unknown
-                if not front.any():
-                    break
-                out[front] = OCC
-    return out
+        lines = _lines(n, d)
+        k, r = known[lines], np.append(run.ravel(), False)[lines]
+        fill = _filled_after_walls(k, r) | _filled_after_walls(k[:, ::-1], r[:, ::-1])[:, ::-1]
+        out[lines[fill]] = OCC
+    return out.reshape(canvas.shape)
 
 
 def wall_extension(inputs: NDArray[np.uint8], output_cells: int, min_run: int = 9) -> NDArray[np.uint8]:

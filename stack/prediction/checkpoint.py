@@ -28,14 +28,17 @@ def model_meta(config: PredictionConfig, submap: SubmapConfig, resolution_m: flo
     """The architecture part of a checkpoint's metadata."""
     return {"width": config.width, "encoder_filters": list(config.encoder_filters),
             "decoder_filters": list(config.decoder_filters), "input_cells": submap.input_cells,
-            "output_cells": submap.output_cells, "canvas": CANVAS, "resolution_m": resolution_m}
+            "output_cells": submap.output_cells, "canvas": CANVAS, "resolution_m": resolution_m,
+            "input_prior": config.input_prior}
 
 
 def prediction_config(model: dict[str, Any], base: PredictionConfig | None = None) -> PredictionConfig:
-    """``base`` (default PredictionConfig()) with a checkpoint's width and filters."""
+    """``base`` (default PredictionConfig()) with a checkpoint's width, filters and input prior
+    (checkpoints from before the input prior existed have none)."""
     return dataclasses.replace(base or PredictionConfig(), width=float(model["width"]),
                                encoder_filters=tuple(int(c) for c in model["encoder_filters"]),
-                               decoder_filters=tuple(int(c) for c in model["decoder_filters"]))
+                               decoder_filters=tuple(int(c) for c in model["decoder_filters"]),
+                               input_prior=str(model.get("input_prior", "none")))
 
 
 def save_checkpoint(path: Path, net: UNet, meta: dict[str, Any]) -> str:

@@ -4,7 +4,8 @@ observed map -> 120 x 120 window around the robot -> one-hot 256 x 256 canvas ->
 argmax of the central 150 x 150 logits -> closing of the occupied class (5 x 5) -> merge into
 the observed map's unknown cells -> planning map. The network runs in eval mode (batch norm uses
 its running statistics), under ``torch.inference_mode``, in channels-last layout (on this CPU
-about 1.6x faster for the transposed convolutions; measured in docs/prediction/README.md).
+about 1.6x faster for the transposed convolutions; measured in docs/prediction/README.md), with
+its batch norms folded into the convolutions (stack/prediction/unet.py).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from stack.prediction.encoding import OCC, classes_to_codes, codes_to_classes
 from stack.prediction.postprocess import close_occupied, merge
 from stack.prediction.registry import ModelInfo, load_model, occupied_offset
 from stack.prediction.training import crop_logits, encode_inputs
-from stack.prediction.unet import UNet
+from stack.prediction.unet import UNet, fold_batch_norm
 
 
 class WindowModel:
@@ -36,7 +37,7 @@ class WindowModel:
     """
 
     def __init__(self, net: UNet, output_cells: int = 150, occupied_offset: float = 0.0) -> None:
-        self.net = net.eval().to(memory_format=torch.channels_last)
+        self.net = fold_batch_norm(net).to(memory_format=torch.channels_last)
         self.output_cells = output_cells
         self.occupied_offset = float(occupied_offset)
 
@@ -47,7 +48,7 @@ class WindowModel:
 
     def logits(self, inputs: NDArray[np.int8]) -> torch.Tensor:
         """(B, 120, 120) ROS codes -> (B, 3, 150, 150) class logits."""
-        x = encode_inputs(codes_to_classes(inputs), self.output_cells)
+        x = encode_inputs(codes_to_classes(inputs), self.output_cells, self.net.input_prior)
         with torch.inference_mode():
             return crop_logits(self.net(x), self.output_cells)
 

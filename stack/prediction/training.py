@@ -25,9 +25,10 @@ import torch
 from stack.core import ConfigError
 from stack.core.config import PredictionConfig, PredictionTrainConfig, SubmapConfig
 from stack.prediction.augment import random_rotation, rotate_pair
+from stack.prediction.baselines import extend_walls
 from stack.prediction.checkpoint import model_meta, prediction_config, save_checkpoint
 from stack.prediction.dataset import WindowDataset
-from stack.prediction.encoding import UNK, embed_center, one_hot
+from stack.prediction.encoding import OCC, UNK, embed_center, one_hot
 from stack.prediction.loss import loss_weights, weighted_cross_entropy
 from stack.prediction.registry import ModelInfo, check_id, load_model, models_dir, register
 from stack.prediction.unet import CANVAS, UNet, parameter_count
@@ -37,15 +38,22 @@ log = logging.getLogger(__name__)
 Progress = Callable[[int, int, float], None]  # (step, total steps, loss)
 
 
-def encode_inputs(inputs: np.ndarray, output_cells: int) -> torch.Tensor:
-    """(B, n_in, n_in) class indices -> (B, 3, 256, 256) one-hot canvases (channels-last)."""
-    canv = np.stack([embed_center(embed_center(a, output_cells, UNK), CANVAS, UNK) for a in inputs])
-    return torch.from_numpy(one_hot(canv)).contiguous(memory_format=torch.channels_last)
+def encode_inputs(inputs: np.ndarray, output_cells: int, input_prior: str = "none") -> torch.Tensor:
+    """(B, n_in, n_in) class indices -> (B, 3, 256, 256) one-hot canvases (channels-last), with a
+    fourth channel for ``input_prior`` "wall_extension" (stack/prediction/unet.py)."""
+    windows = [embed_center(a, output_cells, UNK) for a in inputs]
+    x = one_hot(np.stack([embed_center(w, CANVAS, UNK) for w in windows]))
+    if input_prior != "none":
+        filled = [((extend_walls(w) == OCC) & (w == UNK)).astype(np.uint8) for w in windows]
+        prior = np.stack([embed_center(f, CANVAS, 0) for f in filled]).astype(np.float32)
+        x = np.concatenate([x, prior[:, None]], axis=1)
+    return torch.from_numpy(x).contiguous(memory_format=torch.channels_last)
 
 
 def make_batch(data: WindowDataset, idx: np.ndarray, rng: np.random.Generator, rotate: bool,
-               output_cells: int, rotation: str = "continuous") -> tuple[torch.Tensor, torch.Tensor]:
-    """One-hot canvases (B, 3, 256, 256) and labels (B, 150, 150) of samples ``idx``."""
+               output_cells: int, rotation: str = "continuous",
+               input_prior: str = "none") -> tuple[torch.Tensor, torch.Tensor]:
+    """Network inputs (B, 3 or 4, 256, 256) and labels (B, 150, 150) of samples ``idx``."""
     ins, tgs = [], []
     for i in idx:
         a, t = data.inputs[i], data.targets[i]
@@ -53,7 +61,8 @@ def make_batch(data: WindowDataset, idx: np.ndarray, rng: np.random.Generator, r
             a, t = rotate_pair(a, t, random_rotation(rng, rotation))
         ins.append(a)
         tgs.append(t)
-    return encode_inputs(np.stack(ins), output_cells), torch.from_numpy(np.stack(tgs).astype(np.int64))
+    return (encode_inputs(np.stack(ins), output_cells, input_prior),
+            torch.from_numpy(np.stack(tgs).astype(np.int64)))
 
 
 def crop_logits(logits: torch.Tensor, cells: int) -> torch.Tensor:
@@ -85,7 +94,7 @@ def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTr
             if step >= total:
                 break
             idx = order[b * train.batch_size:(b + 1) * train.batch_size]
-            x, y = make_batch(data, idx, rng, train.rotate, output_cells, train.rotation)
+            x, y = make_batch(data, idx, rng, train.rotate, output_cells, train.rotation, net.input_prior)
             loss = weighted_cross_entropy(crop_logits(net(x), output_cells), y, w)
             opt.zero_grad(set_to_none=True)
             loss.backward()

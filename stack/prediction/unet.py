@@ -29,17 +29,33 @@ extent. The alternatives are worse: resizing 150 -> 128 changes the resolution t
 128 throws away 11 of the 15 cells of the ring beyond the input window, and a 128 input has a
 1 x 1 bottleneck. The padding costs compute (measured in docs/prediction/README.md: the shipped
 width runs within the 10 ms budget at 256 on this CPU).
+
+Input prior (a second deviation, off by default: ``PredictionConfig.input_prior``): with
+"wall_extension" the one-hot canvas gets a fourth channel, 1 on the hidden cells the
+wall-extension baseline (stack/prediction/baselines.py) fills. The paper's network has to
+rediscover from a 6 m window that a straight wall goes on; on world-aligned indoor maps that rule
+alone is a strong predictor, and a reduced-width network within the 10 ms budget learned it only
+partly (docs/prediction/prior/). With the rule as an input the network learns where it is wrong
+and what it cannot say (free space, corners, the far wall of a corridor). The rule costs < 1 ms.
 """
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import nn
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from stack.core import ConfigError
 from stack.core.config import PredictionConfig
 
 N_CLASSES = 3  # channel / class index: 0 occupied, 1 free, 2 unknown
+
+
+def input_channels(input_prior: str) -> int:
+    """Channels of the network input: the one-hot classes, plus one for an input prior."""
+    return N_CLASSES + (input_prior != "none")
 CANVAS = 256  # network input side [cells]; 2**7 for seven stride-2 layers
 
 
@@ -59,7 +75,8 @@ def check_filters(config: PredictionConfig) -> None:
 
 
 class UNet(nn.Module):
-    """pix2pix U-Net with 7 down and 7 up layers; input (B, 3, 256, 256) one-hot, output logits."""
+    """pix2pix U-Net with 7 down and 7 up layers; input (B, 3 or 4, 256, 256) one-hot (+ prior),
+    output (B, 3, 256, 256) class logits."""
 
     def __init__(self, config: PredictionConfig | None = None) -> None:
         super().__init__()
@@ -67,8 +84,10 @@ class UNet(nn.Module):
         check_filters(config)
         enc = [scaled(c, config.width) for c in config.encoder_filters]
         self.encoder_channels = tuple(enc)
+        self.input_prior = config.input_prior
+        self.in_channels = input_channels(config.input_prior)
         self.down = nn.ModuleList()
-        c_in = N_CLASSES
+        c_in = self.in_channels
         for c_out in enc:
             self.down.append(nn.Sequential(
                 nn.Conv2d(c_in, c_out, 4, stride=2, padding=1, bias=False),
@@ -93,9 +112,10 @@ class UNet(nn.Module):
         self.decoder_in_channels = tuple(dec_in)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, 3, H, W) one-hot with H, W multiples of 128 -> (B, 3, H, W) class logits."""
-        if x.ndim != 4 or x.shape[1] != N_CLASSES or x.shape[2] % 128 or x.shape[3] % 128:
-            raise ConfigError(f"UNet input must be (B, 3, 128k, 128k), got {tuple(x.shape)}")
+        """(B, C, H, W) one-hot (+ prior) with H, W multiples of 128 -> (B, 3, H, W) class logits."""
+        c = self.in_channels
+        if x.ndim != 4 or x.shape[1] != c or x.shape[2] % 128 or x.shape[3] % 128:
+            raise ConfigError(f"UNet input must be (B, {c}, 128k, 128k), got {tuple(x.shape)}")
         skips: list[torch.Tensor] = []
         for layer in self.down:
             x = layer(x)
@@ -106,6 +126,22 @@ class UNet(nn.Module):
                 x = torch.cat([x, skips.pop()], dim=1)
             x = layer(x)
         return x
+
+
+def fold_batch_norm(net: UNet) -> UNet:
+    """An inference copy of ``net`` with each batch norm folded into the convolution before it.
+
+    In eval mode batch norm is an affine map per channel, so it becomes the convolution's scale
+    and bias (one pass over the activations fewer per layer; ~0.5 ms of the shipped model's
+    ~7 ms on this CPU). The copy is for inference only: it no longer has batch-norm statistics.
+    """
+    folded = copy.deepcopy(net).eval()
+    for layer in (*folded.down, *folded.up):
+        if isinstance(layer, nn.Sequential) and isinstance(layer[1], nn.BatchNorm2d):
+            conv = layer[0]
+            layer[0] = fuse_conv_bn_eval(conv, layer[1], transpose=isinstance(conv, nn.ConvTranspose2d))
+            layer[1] = nn.Identity()
+    return folded
 
 
 def parameter_count(model: nn.Module) -> int:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,5 +75,7 @@ def collect(worlds: Sequence[str], out_dir: Path, *, speed_mps: float = 1.0, see
     manifest = write_manifest(out_dir, shards, samples, cfg.submap.input_cells, cfg.submap.output_cells,
                               cfg.mapper.resolution_m,
                               {"speed_mps": speed_mps, "noise_seed": seed,
-                               "robot_aligned": cfg.submap.robot_aligned})
+                               "robot_aligned": cfg.submap.robot_aligned,
+                               # the filter shapes the observed inputs (the loop's must match)
+                               "depth_filter": asdict(cfg.depth_filter)})
     return CollectSummary(out_dir, len(samples), len(specs), manifest)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import torch
 
 from stack.core import FREE, OCCUPIED, UNKNOWN
+from stack.core.config import StackConfig
 from stack.prediction.checkpoint import load_checkpoint
 from stack.prediction.dataset import WindowDataset, dataset_hash, read_manifest
 from stack.prediction.registry import ModelInfo
@@ -31,6 +33,7 @@ def test_collect_writes_manifest_and_shards(tiny_data: CollectSummary) -> None:
     assert np.count_nonzero(inner != UNKNOWN) >= np.count_nonzero(inputs != UNKNOWN)
     assert (targets != UNKNOWN).sum() > (inputs != UNKNOWN).sum()
     assert len(dataset_hash(m)) == 64
+    assert m["depth_filter"] == dataclasses.asdict(StackConfig().depth_filter)  # what shaped the inputs
 
 
 def test_training_reduces_the_loss_and_checkpoint_carries_config_and_data(

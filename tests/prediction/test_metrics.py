@@ -66,3 +66,20 @@ def test_wall_extension_continues_straight_walls_through_unknown_only() -> None:
     assert (out[known] == canvas[known]).all()
     batch = wall_extension(canvas[None, 5:35, 5:35], 40)
     assert batch.shape == (1, 40, 40)
+
+
+def test_wall_extension_continues_diagonal_walls_both_ways() -> None:
+    canvas = np.full((40, 40), UNK, np.uint8)
+    for i in range(12, 24):
+        canvas[i, i] = OCC  # a 45 degree wall (row = col)
+        canvas[i, 39 - i] = OCC  # a 135 degree wall (row + col = 39)
+    canvas[30, 30] = FRE  # seen free space on the 45 degree line: the wall stops before it
+    out = extend_walls(canvas, min_run=9)
+    diag = np.array([out[i, i] for i in range(40)])
+    assert (diag[:30] == OCC).all() and diag[30] == FRE and (diag[31:] == UNK).all()
+    anti = np.array([out[i, 39 - i] for i in range(40)])
+    assert (anti == OCC).all()
+    off = np.ones((40, 40), bool)
+    for i in range(40):
+        off[i, i] = off[i, 39 - i] = False
+    assert (out[off] == canvas[off]).all()  # nothing off the two lines

@@ -1,0 +1,86 @@
+"""The wall-extension input prior: its channel, its network, its checkpoints, and the folded
+batch norm of the inference copy (stack/prediction/unet.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from stack.core import ConfigError
+from stack.core.config import PredictionConfig, PredictionTrainConfig
+from stack.prediction.baselines import extend_walls
+from stack.prediction.encoding import FRE, OCC, UNK, embed_center
+from stack.prediction.registry import load_model
+from stack.prediction.training import encode_inputs, train_model
+from stack.prediction.unet import CANVAS, UNet, fold_batch_norm
+from stack.runtime.collect import CollectSummary
+
+
+def _window() -> np.ndarray:
+    """A 120 x 120 input: a room corner whose walls run out of the seen area."""
+    w = np.full((120, 120), UNK, np.uint8)
+    w[40:80, 40:80] = FRE
+    w[40, 40:80] = OCC
+    w[40:80, 40] = OCC
+    return w
+
+
+def test_prior_channel_marks_exactly_the_cells_wall_extension_fills() -> None:
+    win = _window()
+    plain = encode_inputs(win[None], 150)
+    x = encode_inputs(win[None], 150, "wall_extension")
+    assert plain.shape == (1, 3, CANVAS, CANVAS) and x.shape == (1, 4, CANVAS, CANVAS)
+    assert torch.equal(x[:, :3], plain)
+    w150 = embed_center(win, 150, UNK)
+    filled = (extend_walls(w150) == OCC) & (w150 == UNK)
+    expected = embed_center(filled.astype(np.uint8), CANVAS, 0)
+    np.testing.assert_array_equal(x[0, 3].numpy(), expected)
+    assert filled.sum() > 0 and filled[15 + 40, :15 + 40].all()  # the wall along x goes on to the edge
+
+
+def test_a_prior_network_takes_four_channels_and_says_so() -> None:
+    net = UNet(PredictionConfig(width=0.0625, input_prior="wall_extension"))
+    assert net.down[0][0].in_channels == 4
+    with pytest.raises(ConfigError, match=r"\(B, 4, 128k, 128k\)"):
+        net(torch.zeros(1, 3, CANVAS, CANVAS))
+    with pytest.raises(ConfigError, match="input_prior"):
+        PredictionConfig(input_prior="walls")
+
+
+def test_prior_model_trains_checkpoints_and_finetunes_with_its_prior(
+        tiny_data: CollectSummary, tmp_path: Path) -> None:
+    train = PredictionTrainConfig(epochs=1, batch_size=4, max_steps=2, rotation="right_angles", seed=1)
+    info = train_model([tiny_data.out_dir], "tiny-prior", train=train, home=tmp_path,
+                       prediction=PredictionConfig(width=0.0625, input_prior="wall_extension"))
+    assert info.meta["model"]["input_prior"] == "wall_extension"
+    net, _ = load_model("tiny-prior", tmp_path)
+    assert net.input_prior == "wall_extension" and net.down[0][0].in_channels == 4
+    tuned = train_model([tiny_data.out_dir], "tiny-prior-ft", train=train, home=tmp_path, base="tiny-prior")
+    assert tuned.meta["model"]["input_prior"] == "wall_extension"
+
+
+def test_checkpoints_without_a_prior_entry_load_as_the_papers_input() -> None:
+    net, info = load_model("zero-shot")
+    assert "input_prior" not in info.meta["model"] or info.meta["model"]["input_prior"] == net.input_prior
+    assert net.down[0][0].in_channels == 3 + (net.input_prior != "none")
+
+
+def test_folded_batch_norm_gives_the_same_logits_and_leaves_the_network_alone() -> None:
+    torch.manual_seed(0)
+    net = UNet(PredictionConfig(width=0.0625)).eval()
+    for m in net.modules():
+        if isinstance(m, nn.BatchNorm2d):
+            m.running_mean.uniform_(-1, 1)
+            m.running_var.uniform_(0.5, 2)
+            m.weight.data.uniform_(0.5, 2)
+            m.bias.data.uniform_(-1, 1)
+    x = encode_inputs(_window()[None], 150)
+    folded = fold_batch_norm(net)
+    assert not any(isinstance(m, nn.BatchNorm2d) for m in folded.modules())
+    assert sum(isinstance(m, nn.BatchNorm2d) for m in net.modules()) == 13
+    with torch.inference_mode():
+        torch.testing.assert_close(folded(x), net(x), rtol=1e-4, atol=1e-4)
