@@ -28,12 +28,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="dataset directory")
     p.add_argument("--speed", type=float, default=1.0, metavar="M", help="driving speed [m/s] (default 1)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed (world i uses SEED + i)")
+    p.add_argument("--depth-filter", choices=("disparity", "depth"), default=None,
+                   help="domain of the gradient filter: disparity (the loop's default) or depth (the "
+                   "paper's literal reading; README, Deviations). Recorded in the manifest.")
     p.set_defaults(handler=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from tqdm import tqdm
 
+    from stack.core.config import StackConfig
     from stack.runtime.collect import collect
 
     bar = tqdm(total=len(args.worlds), desc="collect", unit="world", file=sys.stderr)
@@ -45,7 +51,10 @@ def _run(args: argparse.Namespace) -> int:
         bar.set_postfix_str(f"{world} ({total} samples)")
         bar.update(1)
 
-    summary = collect(args.worlds, args.out, speed_mps=args.speed, seed=args.seed, progress=step)
+    cfg = StackConfig()
+    if args.depth_filter is not None:
+        cfg = dataclasses.replace(cfg, depth_filter=dataclasses.replace(cfg.depth_filter, domain=args.depth_filter))
+    summary = collect(args.worlds, args.out, speed_mps=args.speed, seed=args.seed, config=cfg, progress=step)
     bar.close()
     sys.stdout.write(f"{summary.samples} samples from {summary.worlds} worlds -> {summary.manifest}\n")
     return 0

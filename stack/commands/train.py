@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from stack.core.config import INPUT_PRIORS
+from stack.core.config import INPUT_PRIORS, ROTATIONS
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -23,8 +23,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loss", choices=("class_balanced", "cross_entropy"), default="class_balanced",
                    help="class-balanced CE with 5x occupied (the paper) or plain CE (default class_balanced)")
     p.add_argument("--no-rotate", action="store_true", help="switch off random-rotation augmentation")
-    p.add_argument("--rotation", choices=("continuous", "right_angles"), default="continuous",
-                   help="rotation angles: uniform in [0, 360) deg, or multiples of 90 deg (default continuous)")
+    p.add_argument("--rotation", choices=ROTATIONS, default="continuous",
+                   help="rotation angles: uniform in [0, 360) deg, multiples of 90 deg, or 'dihedral' = "
+                   "multiples of 90 deg and mirror images (default continuous)")
+    p.add_argument("--bn-batches", type=int, default=50, metavar="N",
+                   help="batches over which batch norm's statistics are re-estimated after each epoch "
+                   "(default 50; 0 keeps the moving averages)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     p.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
 
@@ -74,7 +78,7 @@ def _train(args: argparse.Namespace) -> int:
     lr = args.lr if args.lr is not None else (2e-4 if args.base else 1e-3)
     train = PredictionTrainConfig(loss=args.loss, epochs=args.epochs, batch_size=args.batch_size, lr=lr,
                                   seed=args.seed, rotate=not args.no_rotate, rotation=args.rotation,
-                                  max_steps=args.max_steps,
+                                  max_steps=args.max_steps, bn_recalibration_batches=args.bn_batches,
                                   threads=args.threads)
     pred = PredictionConfig()
     if args.width is not None:

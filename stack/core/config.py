@@ -347,6 +347,7 @@ class WorldConfig:
 
 
 INPUT_PRIORS = ("none", "wall_extension")
+ROTATIONS = ("continuous", "right_angles", "dihedral")
 
 
 @dataclass(frozen=True, slots=True)
@@ -387,20 +388,23 @@ class PredictionTrainConfig:
     adam_beta1: float = 0.9
     seed: int = 0
     rotate: bool = True  # random-rotation augmentation of input and target together
-    # "continuous": angles uniform in [0, 2 pi); "right_angles": k x 90 degrees (walls stay crisp)
+    # "continuous": angles uniform in [0, 2 pi); "right_angles": k x 90 degrees (walls stay crisp);
+    # "dihedral": right angles and, for half the pairs, a mirror image
     rotation: str = "continuous"
     max_steps: int = 0  # stop after this many optimiser steps (0: run every epoch)
     threads: int = 1  # torch CPU threads
+    # after each epoch, batch norm's running statistics are re-estimated over this many batches
+    # with the epoch's final weights (0: keep the moving averages); see training.recalibrate_batch_norm
+    bn_recalibration_batches: int = 50
 
     def __post_init__(self) -> None:
         _positive(self, "epochs", "batch_size", "lr", "adam_beta1", "threads")
-        _nonnegative(self, "max_steps", "seed")
+        _nonnegative(self, "max_steps", "seed", "bn_recalibration_batches")
         if self.loss not in ("class_balanced", "cross_entropy"):
             raise ConfigError(f"PredictionTrainConfig.loss must be 'class_balanced' or 'cross_entropy', "
                               f"got {self.loss!r}")
-        if self.rotation not in ("continuous", "right_angles"):
-            raise ConfigError(f"PredictionTrainConfig.rotation must be 'continuous' or 'right_angles', "
-                              f"got {self.rotation!r}")
+        if self.rotation not in ROTATIONS:
+            raise ConfigError(f"PredictionTrainConfig.rotation must be one of {ROTATIONS}, got {self.rotation!r}")
 
 
 # --------------------------------------------------------------------------- planning

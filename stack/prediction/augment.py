@@ -57,15 +57,23 @@ def rotate_pair(inp: NDArray[np.uint8], target: NDArray[np.uint8],
     return np.ascontiguousarray(rot_in), rot_target
 
 
+def mirror_pair(inp: NDArray[np.uint8], target: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """Input and target mirrored left-right about their common centre (both sides are even, so
+    the 120 window stays 15 cells inside the 150 one). A mirrored building is still a building;
+    with the four right angles this gives all eight symmetries of the square grid, all exact."""
+    return np.ascontiguousarray(inp[:, ::-1]), np.ascontiguousarray(target[:, ::-1])
+
+
 def random_rotation(rng: np.random.Generator, mode: str = "continuous") -> float:
-    """An angle drawn uniformly from [0, 2 pi), or (``"right_angles"``) from k x 90 degrees [rad].
+    """An angle drawn uniformly from [0, 2 pi), or (``"right_angles"``, ``"dihedral"``) from
+    k x 90 degrees [rad].
 
     Continuous angles resample every wall onto the grid with nearest neighbour, so that most
     training walls are jagged diagonals, while the maps the robot builds are world-aligned
     (buildings mostly axis-aligned); right angles rotate exactly (``np.rot90``) and keep walls
     as the robot sees them."""
-    if mode == "right_angles":
+    if mode in ("right_angles", "dihedral"):
         return 0.5 * math.pi * int(rng.integers(4))
     if mode != "continuous":
-        raise ConfigError(f"random_rotation: mode must be 'continuous' or 'right_angles', got {mode!r}")
+        raise ConfigError(f"random_rotation: mode must be 'continuous', 'right_angles' or 'dihedral', got {mode!r}")
     return float(rng.uniform(0.0, 2.0 * math.pi))

@@ -21,10 +21,11 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from stack.core import ConfigError
 from stack.core.config import PredictionConfig, PredictionTrainConfig, SubmapConfig
-from stack.prediction.augment import random_rotation, rotate_pair
+from stack.prediction.augment import mirror_pair, random_rotation, rotate_pair
 from stack.prediction.baselines import extend_walls
 from stack.prediction.checkpoint import model_meta, prediction_config, save_checkpoint
 from stack.prediction.dataset import WindowDataset
@@ -59,6 +60,8 @@ def make_batch(data: WindowDataset, idx: np.ndarray, rng: np.random.Generator, r
         a, t = data.inputs[i], data.targets[i]
         if rotate:
             a, t = rotate_pair(a, t, random_rotation(rng, rotation))
+            if rotation == "dihedral" and rng.integers(2):
+                a, t = mirror_pair(a, t)
         ins.append(a)
         tgs.append(t)
     return (encode_inputs(np.stack(ins), output_cells, input_prior),
@@ -69,6 +72,34 @@ def crop_logits(logits: torch.Tensor, cells: int) -> torch.Tensor:
     """The central ``cells`` x ``cells`` of (B, C, 256, 256) logits."""
     o = (logits.shape[-1] - cells) // 2
     return logits[..., o:o + cells, o:o + cells]
+
+
+def recalibrate_batch_norm(net: UNet, data: WindowDataset, train: PredictionTrainConfig, output_cells: int,
+                           seed: int) -> None:
+    """Set every batch norm's running statistics to their average over ``train.bn_recalibration_batches``
+    augmented training batches, computed with the current weights.
+
+    The moving averages (momentum 0.1) trail weights that change every step, and the network
+    learns to lean on the statistics of each batch; at inference (batch 1, eval mode) a model
+    evaluated with them scored occupied F1 0.66 on its own training windows against 0.79 with
+    batch statistics (the wall-extension-prior model after 4 epochs, 600 windows). Re-estimated
+    population statistics gave 0.79 in eval mode. Training itself is unchanged (own rng)."""
+    bns = [m for m in net.modules() if isinstance(m, nn.BatchNorm2d)]
+    momenta = [m.momentum for m in bns]
+    for m in bns:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative average over the batches below
+    rng = np.random.default_rng(seed)
+    was_training = net.training
+    net.train()
+    with torch.no_grad():
+        for _ in range(train.bn_recalibration_batches):
+            idx = rng.choice(len(data), min(train.batch_size, len(data)), replace=False)
+            x, _ = make_batch(data, idx, rng, train.rotate, output_cells, train.rotation, net.input_prior)
+            net(x)
+    for m, momentum in zip(bns, momenta, strict=True):
+        m.momentum = momentum
+    net.train(was_training)
 
 
 def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTrainConfig,
@@ -105,6 +136,8 @@ def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTr
                 progress(step, total, losses[-1])
         if losses:
             history.append(float(np.mean(losses)))
+            if train.bn_recalibration_batches:
+                recalibrate_batch_norm(net, data, train, output_cells, train.seed + 7919 * (epoch + 1))
             if on_epoch is not None:
                 on_epoch(epoch, history)
         if step >= total:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from stack.core import ConfigError
 from stack.core.config import PredictionTrainConfig
-from stack.prediction.augment import random_rotation, rotate_classes, rotate_pair
+from stack.prediction.augment import mirror_pair, random_rotation, rotate_classes, rotate_pair
 from stack.prediction.encoding import FRE, IGNORE, OCC, UNK, center_crop
 
 
@@ -60,3 +60,30 @@ def test_random_rotation_modes() -> None:
         random_rotation(rng, "diagonal")
     with pytest.raises(ConfigError, match="rotation"):
         PredictionTrainConfig(rotation="diagonal")
+
+
+def test_mirror_keeps_input_and_target_aligned_about_the_robot() -> None:
+    inp, target = _pair(3)
+    min_, mtg = mirror_pair(inp, target)
+    np.testing.assert_array_equal(center_crop(mtg, 120)[min_ != UNK], min_[min_ != UNK])
+    grid = np.full((150, 150), FRE, np.uint8)
+    grid[75, 80] = OCC  # 5 cells along +x of the robot's cell
+    _, m = mirror_pair(center_crop(grid, 120).copy(), grid)
+    assert np.argwhere(m == OCC).tolist() == [[75, 69]]  # 5 cells along -x of the centre line 74.5
+
+
+def test_dihedral_batches_contain_mirror_images(tiny_data) -> None:  # type: ignore[no-untyped-def]
+    from stack.prediction.dataset import WindowDataset
+    from stack.prediction.training import make_batch
+
+    data = WindowDataset([tiny_data.out_dir])
+    idx = np.zeros(64, dtype=int)  # one pair, drawn 64 times
+    a, t = data.inputs[0], data.targets[0]
+    images = {rotate_pair(a, t, k * math.pi / 2)[1].tobytes() for k in range(4)}
+    mirrored = {mirror_pair(*rotate_pair(a, t, k * math.pi / 2))[1].tobytes() for k in range(4)}
+    _, y_right = make_batch(data, idx, np.random.default_rng(0), True, 150, "right_angles")
+    _, y_dihedral = make_batch(data, idx, np.random.default_rng(0), True, 150, "dihedral")
+    right = {y.numpy().astype(np.uint8).tobytes() for y in y_right}
+    dihedral = {y.numpy().astype(np.uint8).tobytes() for y in y_dihedral}
+    assert right <= images and not right & (mirrored - images)
+    assert dihedral <= images | mirrored and dihedral & (mirrored - images)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -66,3 +67,11 @@ def test_finetune_starts_from_the_base_weights(tiny_model: ModelInfo, tiny_data:
     tuned, _ = load_model("tiny-ft", home)
     w0, w1 = base.down[0][0].weight, tuned.down[0][0].weight
     assert torch.allclose(w0, w1, atol=1e-6)  # a negligible step from the base, not a fresh init
+
+
+def test_collect_cli_records_with_the_chosen_gradient_filter(tmp_path: Path) -> None:
+    from stack.cli import main
+
+    assert main(["collect", "--worlds", "straight:0", "--out", str(tmp_path / "d"), "--speed", "3",
+                 "--depth-filter", "depth"]) == 0
+    assert read_manifest(tmp_path / "d")["depth_filter"]["domain"] == "depth"

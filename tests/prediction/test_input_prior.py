@@ -84,3 +84,36 @@ def test_folded_batch_norm_gives_the_same_logits_and_leaves_the_network_alone() 
     assert sum(isinstance(m, nn.BatchNorm2d) for m in net.modules()) == 13
     with torch.inference_mode():
         torch.testing.assert_close(folded(x), net(x), rtol=1e-4, atol=1e-4)
+
+
+def test_batch_norm_recalibration_sets_the_population_statistics(tiny_data: CollectSummary) -> None:
+    """With one batch holding every pair (no rotation), the re-estimated statistics of the first
+    batch norm are exactly the mean and variance of the first convolution over the data, and
+    whatever the moving averages held before is gone."""
+    from stack.prediction.dataset import WindowDataset
+    from stack.prediction.training import recalibrate_batch_norm
+
+    data = WindowDataset([tiny_data.out_dir])
+    train = PredictionTrainConfig(batch_size=len(data), rotate=False, bn_recalibration_batches=3)
+    net = UNet(PredictionConfig(width=0.0625)).eval()
+    bn = net.down[0][1]
+    bn.running_mean.fill_(50.0)
+    bn.running_var.fill_(1e-3)
+    recalibrate_batch_norm(net, data, train, 150, seed=0)
+    assert not net.training and bn.momentum == 0.1
+    with torch.no_grad():
+        h = net.down[0][0](encode_inputs(data.inputs, 150))
+    # torch's CPU batch norm sums 300 k float32 values per channel: equal to ~1e-3, not bit for bit
+    torch.testing.assert_close(bn.running_mean, h.mean(dim=(0, 2, 3)), rtol=1e-2, atol=5e-3)
+    torch.testing.assert_close(bn.running_var, h.var(dim=(0, 2, 3), unbiased=True), rtol=1e-2, atol=5e-3)
+
+
+def test_recalibration_leaves_the_training_run_unchanged(tiny_data: CollectSummary, tmp_path: Path) -> None:
+    histories = []
+    for batches in (0, 4):
+        train = PredictionTrainConfig(epochs=2, batch_size=8, rotation="right_angles", seed=2,
+                                      bn_recalibration_batches=batches)
+        info = train_model([tiny_data.out_dir], f"recal-{batches}", train=train, home=tmp_path,
+                           prediction=PredictionConfig(width=0.0625))
+        histories.append(info.meta["history"])
+    assert histories[0] == histories[1]

@@ -16,7 +16,9 @@ def test_world_keys_name_generated_worlds_exactly_and_maps_by_building() -> None
 
 def test_shipped_model_training_worlds_are_its_manifest() -> None:
     seen = training_worlds("zero-shot")
-    assert len(seen) == 140 and "office:0" in seen and "office:10000" not in seen
+    # 7 families x seeds 0-19 and 23-79 (20-22 are its validation worlds)
+    assert len(seen) == 7 * 77 and "office:0" in seen and "office:79" in seen
+    assert "office:20" not in seen and "office:10000" not in seen
     assert not any(k.startswith("zigzag45") for k in seen)  # the family held out entirely
 
 
