@@ -57,9 +57,3 @@ def center_crop(arr: NDArray, size: int) -> NDArray:
     h, w = arr.shape[-2:]
     r, c = (h - size) // 2, (w - size) // 2
     return arr[..., r:r + size, c:c + size]
-
-
-def one_hot(classes: NDArray[np.uint8]) -> NDArray[np.float32]:
-    """(..., H, W) class indices (0..2) -> (..., 3, H, W) one-hot float32."""
-    eye = np.eye(3, dtype=np.float32)
-    return np.moveaxis(eye[classes], -1, -3)

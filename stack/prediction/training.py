@@ -29,10 +29,10 @@ from stack.prediction.augment import mirror_pair, random_rotation, rotate_pair
 from stack.prediction.baselines import extend_walls
 from stack.prediction.checkpoint import model_meta, prediction_config, save_checkpoint
 from stack.prediction.dataset import WindowDataset
-from stack.prediction.encoding import OCC, UNK, embed_center, one_hot
+from stack.prediction.encoding import OCC, UNK, embed_center
 from stack.prediction.loss import loss_weights, weighted_cross_entropy
 from stack.prediction.registry import ModelInfo, check_id, load_model, models_dir, register
-from stack.prediction.unet import CANVAS, UNet, parameter_count
+from stack.prediction.unet import CANVAS, N_CLASSES, UNet, input_channels, parameter_count
 
 log = logging.getLogger(__name__)
 
@@ -41,14 +41,18 @@ Progress = Callable[[int, int, float], None]  # (step, total steps, loss)
 
 def encode_inputs(inputs: np.ndarray, output_cells: int, input_prior: str = "none") -> torch.Tensor:
     """(B, n_in, n_in) class indices -> (B, 3, 256, 256) one-hot canvases (channels-last), with a
-    fourth channel for ``input_prior`` "wall_extension" (stack/prediction/unet.py)."""
+    fourth channel for ``input_prior`` "wall_extension" (stack/prediction/unet.py).
+
+    Built directly in (B, H, W, C) memory, which is the channels-last layout the network runs in,
+    so no copy is needed to hand it over."""
     windows = [embed_center(a, output_cells, UNK) for a in inputs]
-    x = one_hot(np.stack([embed_center(w, CANVAS, UNK) for w in windows]))
+    canvases = np.stack([embed_center(w, CANVAS, UNK) for w in windows])
+    x = np.zeros((*canvases.shape, input_channels(input_prior)), dtype=np.float32)
+    np.put_along_axis(x, canvases[..., None].astype(np.intp), 1.0, axis=-1)
     if input_prior != "none":
-        filled = [((extend_walls(w) == OCC) & (w == UNK)).astype(np.uint8) for w in windows]
-        prior = np.stack([embed_center(f, CANVAS, 0) for f in filled]).astype(np.float32)
-        x = np.concatenate([x, prior[:, None]], axis=1)
-    return torch.from_numpy(x).contiguous(memory_format=torch.channels_last)
+        for k, w in enumerate(windows):
+            x[k, ..., N_CLASSES] = embed_center(((extend_walls(w) == OCC) & (w == UNK)).astype(np.uint8), CANVAS, 0)
+    return torch.from_numpy(x).permute(0, 3, 1, 2)
 
 
 def make_batch(data: WindowDataset, idx: np.ndarray, rng: np.random.Generator, rotate: bool,

@@ -34,7 +34,10 @@ def test_prior_channel_marks_exactly_the_cells_wall_extension_fills() -> None:
     plain = encode_inputs(win[None], 150)
     x = encode_inputs(win[None], 150, "wall_extension")
     assert plain.shape == (1, 3, CANVAS, CANVAS) and x.shape == (1, 4, CANVAS, CANVAS)
-    assert torch.equal(x[:, :3], plain)
+    assert torch.equal(x[:, :3], plain) and x.is_contiguous(memory_format=torch.channels_last)
+    canvas = embed_center(embed_center(win, 150, UNK), CANVAS, UNK)
+    assert torch.equal(plain.argmax(dim=1)[0], torch.from_numpy(canvas).long())
+    assert (plain.sum(dim=1) == 1).all()  # one-hot
     w150 = embed_center(win, 150, UNK)
     filled = (extend_walls(w150) == OCC) & (w150 == UNK)
     expected = embed_center(filled.astype(np.uint8), CANVAS, 0)

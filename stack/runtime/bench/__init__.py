@@ -37,11 +37,17 @@ def all_cases() -> dict[str, Setup]:
     return cases
 
 
-def time_case(setup: Setup, repeats: int, warmup: int = 3) -> StageTiming:
-    """Build the case once, warm it up, then time ``repeats`` calls with perf_counter."""
+def time_case(setup: Setup, repeats: int, warmup: int = 3, warmup_s: float = 0.5) -> StageTiming:
+    """Build the case once, warm it up, then time ``repeats`` calls with perf_counter.
+
+    The warm-up lasts ``warmup`` calls and at least ``warmup_s``: with 3 calls only, whichever
+    stage ran first paid for the process's cold start in its tail (predict_shipped p95 12.7 ms
+    when timed first, 8.2 ms when timed after another stage)."""
     fn = setup()
-    for _ in range(warmup):
+    start, done = time.perf_counter(), 0
+    while done < warmup or time.perf_counter() - start < warmup_s:
         fn()
+        done += 1
     samples = np.empty(repeats)
     for i in range(repeats):
         t0 = time.perf_counter()

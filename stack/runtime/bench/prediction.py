@@ -1,7 +1,8 @@
 """Bench cases of map prediction (paper Sec. IV-A) on real observed windows.
 
-predict_shipped / predict_full: one forward pass (batch 1, one-hot 256 x 256 canvas -> argmax of
-the central 150 x 150) of the shipped model and of the paper's full-width network (untrained
+predict_shipped / predict_full: one forward pass (batch 1, one-hot 256 x 256 canvas plus the
+wall-extension channel for a model that has one -> argmax of the central 150 x 150) of the
+shipped model and of the paper's full-width network (untrained
 weights: the cost does not depend on them). predict_stage: the loop's whole prediction step on a
 global observed map, as ``UNetPredictor.predict`` (window extraction, network, 5 x 5 closing,
 merge into the observed map's unknown cells). Inputs are the observed maps of a scripted drive
