@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from stack.core import ConfigError
 from stack.prediction.encoding import OCC, UNK, embed_center
 
 DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))  # (row, col) steps: along x, along y, the diagonals
@@ -80,6 +81,8 @@ def extend_walls(canvas: NDArray[np.uint8], min_run: int = 9) -> NDArray[np.uint
     front), which keeps the baseline cheap enough to feed the network (stack/prediction/unet.py).
     """
     n = canvas.shape[0]
+    if canvas.shape != (n, n):
+        raise ConfigError(f"extend_walls: expected a square window, got {canvas.shape}")
     occ = (canvas == OCC).astype(np.uint8)
     known = np.append(canvas.ravel() != UNK, True)
     out = canvas.copy().ravel()

@@ -33,10 +33,11 @@ width runs within the 10 ms budget at 256 on this CPU).
 Input prior (a second deviation, off by default: ``PredictionConfig.input_prior``): with
 "wall_extension" the one-hot canvas gets a fourth channel, 1 on the hidden cells the
 wall-extension baseline (stack/prediction/baselines.py) fills. The paper's network has to
-rediscover from a 6 m window that a straight wall goes on; on world-aligned indoor maps that rule
-alone is a strong predictor, and a reduced-width network within the 10 ms budget learned it only
-partly (docs/prediction/prior/). With the rule as an input the network learns where it is wrong
-and what it cannot say (free space, corners, the far wall of a corridor). The rule costs < 1 ms.
+rediscover from a 6 m window that a straight wall goes on; on indoor maps that rule alone is a
+strong predictor. With the rule as an input the network learns where it is wrong and what it
+cannot say (free space, corners). Measured against a matched control without it
+(docs/prediction/README.md): small on axis-aligned worlds (+0.007 validation occupied F1),
+large on the unseen 45-degree family (+0.14 held out). The rule costs ~0.65 ms per window.
 """
 
 from __future__ import annotations
@@ -51,12 +52,12 @@ from stack.core import ConfigError
 from stack.core.config import PredictionConfig
 
 N_CLASSES = 3  # channel / class index: 0 occupied, 1 free, 2 unknown
+CANVAS = 256  # network input side [cells]; 2**7 for seven stride-2 layers
 
 
 def input_channels(input_prior: str) -> int:
     """Channels of the network input: the one-hot classes, plus one for an input prior."""
     return N_CLASSES + (input_prior != "none")
-CANVAS = 256  # network input side [cells]; 2**7 for seven stride-2 layers
 
 
 def scaled(channels: int, width: float) -> int:
@@ -132,7 +133,7 @@ def fold_batch_norm(net: UNet) -> UNet:
     """An inference copy of ``net`` with each batch norm folded into the convolution before it.
 
     In eval mode batch norm is an affine map per channel, so it becomes the convolution's scale
-    and bias (one pass over the activations fewer per layer; ~0.5 ms of the shipped model's
+    and bias (one pass over the activations fewer per layer; ~0.4 ms of the shipped model's
     ~7 ms on this CPU). The copy is for inference only: it no longer has batch-norm statistics.
     """
     folded = copy.deepcopy(net).eval()
