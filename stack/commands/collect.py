@@ -35,11 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def _run(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from tqdm import tqdm
 
-    from stack.core.config import StackConfig
+    from stack.core.config import StackConfig, with_overrides
     from stack.runtime.collect import collect
 
     bar = tqdm(total=len(args.worlds), desc="collect", unit="world", file=sys.stderr)
@@ -53,7 +51,7 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = StackConfig()
     if args.depth_filter is not None:
-        cfg = dataclasses.replace(cfg, depth_filter=dataclasses.replace(cfg.depth_filter, domain=args.depth_filter))
+        cfg = with_overrides(cfg, {"depth_filter": {"domain": args.depth_filter}})
     summary = collect(args.worlds, args.out, speed_mps=args.speed, seed=args.seed, config=cfg, progress=step)
     bar.close()
     sys.stdout.write(f"{summary.samples} samples from {summary.worlds} worlds -> {summary.manifest}\n")

@@ -14,10 +14,10 @@ import numpy as np
 from stack.core.config import PredictionConfig
 from stack.prediction.baselines import keep_unknown, wall_extension
 from stack.prediction.dataset import WindowDataset
-from stack.prediction.encoding import OCC, classes_to_codes, codes_to_classes
+from stack.prediction.encoding import classes_to_codes, codes_to_classes
 from stack.prediction.metrics import Confusion, hidden_mask
 from stack.prediction.postprocess import close_occupied
-from stack.prediction.predictor import WindowModel
+from stack.prediction.predictor import WindowModel, decide
 
 METHODS = ("model", "model_raw", "keep_unknown", "wall_extension")
 
@@ -61,9 +61,7 @@ def calibrate_offset(data: WindowDataset, model: WindowModel, offsets: tuple[flo
         mask = hidden_mask(ins, tgs)
         logits = model.logits(classes_to_codes(ins)).numpy()
         for o in offsets:
-            shifted = logits.copy()
-            shifted[:, OCC] += o
-            codes = classes_to_codes(shifted.argmax(axis=1).astype(np.uint8))
+            codes = decide(logits, o)
             if cfg.closing_enabled:
                 codes = np.stack([close_occupied(c, cfg.closing_kernel) for c in codes])
             conf[o].add(codes_to_classes(codes), tgs, mask)

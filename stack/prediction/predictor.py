@@ -54,11 +54,16 @@ class WindowModel:
 
     def predict_codes(self, inputs: NDArray[np.int8]) -> NDArray[np.int8]:
         """(B, 120, 120) ROS codes -> (B, 150, 150) predicted ROS codes (argmax, no closing)."""
-        logits = self.logits(inputs).numpy()
-        if self.occupied_offset:
-            logits[:, OCC] += self.occupied_offset
-        cls = logits.argmax(axis=1).astype(np.uint8)
-        return classes_to_codes(cls)
+        return decide(self.logits(inputs).numpy(), self.occupied_offset)
+
+
+def decide(logits: NDArray[np.float32], occupied_offset: float = 0.0) -> NDArray[np.int8]:
+    """(B, 3, H, W) class logits -> (B, H, W) ROS codes: the argmax after adding
+    ``occupied_offset`` to the occupied logit (``logits`` is left as it is)."""
+    if occupied_offset:
+        logits = logits.copy()
+        logits[:, OCC] += occupied_offset
+    return classes_to_codes(logits.argmax(axis=1).astype(np.uint8))
 
 
 class UNetPredictor:

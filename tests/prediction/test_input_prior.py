@@ -66,10 +66,16 @@ def test_prior_model_trains_checkpoints_and_finetunes_with_its_prior(
     assert tuned.meta["model"]["input_prior"] == "wall_extension"
 
 
-def test_checkpoints_without_a_prior_entry_load_as_the_papers_input() -> None:
-    net, info = load_model("zero-shot")
-    assert "input_prior" not in info.meta["model"] or info.meta["model"]["input_prior"] == net.input_prior
-    assert net.down[0][0].in_channels == 3 + (net.input_prior != "none")
+def test_checkpoints_without_a_prior_entry_load_as_the_papers_input(tmp_path: Path) -> None:
+    """A checkpoint written before the input prior existed (no 'input_prior' in its metadata)."""
+    from stack.core.config import SubmapConfig
+    from stack.prediction.checkpoint import load_checkpoint, model_meta, save_checkpoint
+
+    config = PredictionConfig(width=0.0625)
+    old = {k: v for k, v in model_meta(config, SubmapConfig()).items() if k != "input_prior"}
+    save_checkpoint(tmp_path / "old.pt", UNet(config), {"model": old})
+    net, _ = load_checkpoint(tmp_path / "old.pt")
+    assert net.input_prior == "none" and net.down[0][0].in_channels == 3
 
 
 def test_folded_batch_norm_gives_the_same_logits_and_leaves_the_network_alone() -> None:
