@@ -35,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="evaluate models and baselines on named dataset groups; write JSON, a table and figures",
         description="For each SET=DIR[,DIR...] evaluate every model and the baselines (as "
         "eval-predictor), then write OUT/eval.json, OUT/eval.md, OUT/metrics.png and "
-        "OUT/side_by_side_SET.png (input, target, each model, wall extension).",
+        "OUT/side_by_side_SET.png (input, target, each model, wall extension). eval.md ends with "
+        "each model's occupied-F1 margin over wall extension and its 95 % interval from a paired "
+        "bootstrap over worlds.",
         epilog="example:\n  prednav predictor-report --models zero-shot unet-w0125-ce "
         "--sets heldout=prednav-data/datasets/heldout_gen --out docs/prediction",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -153,6 +155,19 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _margin(model: Any, baseline: Any) -> dict[str, object]:
+    """World-bootstrap margin of a model's occupied F1 over a baseline's (metrics.f1_margin)."""
+    import dataclasses
+
+    import numpy as np
+
+    from stack.prediction.metrics import f1_margin
+
+    worlds = sorted(model["occupied_by_world"])
+    a, b = (np.array([r["occupied_by_world"][w] for w in worlds], np.int64) for r in (model, baseline))
+    return dataclasses.asdict(f1_margin(a, b))
+
+
 def _models(args: argparse.Namespace) -> int:
     from stack.prediction.registry import list_models
 
@@ -191,11 +206,14 @@ def _report(args: argparse.Namespace) -> int:
     for name, dirs in tqdm(sets.items(), desc="report", unit="set", file=sys.stderr):
         data = WindowDataset(dirs)
         per: dict[str, object] = {"samples": len(data), "hash": data.summary()["hash"]}
+        margins: dict[str, object] = {}
         for mid, model in models.items():
             r = evaluate(data, model)
             per[mid] = r["model"]
             per[f"{mid} (no closing)"] = r["model_raw"]
             per["keep_unknown"], per["wall_extension"] = r["keep_unknown"], r["wall_extension"]
+            margins[mid] = _margin(r["model"], r["wall_extension"])
+        per["margin_vs_wall_extension"] = margins
         results[name] = per
         if args.figures is None or name in args.figures:
             side_by_side(data, models, args.out / f"side_by_side_{name}.png")
@@ -213,6 +231,13 @@ def _report(args: argparse.Namespace) -> int:
                          f"{o['recall']:.3f} | {o['f1']:.3f} | {rr['occupied_within_1']['f1']:.3f} | "  # type: ignore[index]
                          f"{f['f1']:.3f} | {rr['accuracy']:.3f} | "  # type: ignore[index]
                          f"{rr['coverage']:.3f} |")  # type: ignore[index]
+    lines += ["", "Occupied F1 of each model minus the wall-extension baseline's, with the 95 % interval of a paired "
+              "bootstrap over worlds (2,000 resamples; windows of one world are not independent):", "",
+              "| set | model | worlds | F1 difference | 95 % interval |", "|---|---|---|---|---|"]
+    for name, per in results.items():
+        for mid, mg in per["margin_vs_wall_extension"].items():  # type: ignore[attr-defined]
+            lines.append(f"| {name} | {mid} | {mg['worlds']} | {mg['difference']:+.3f} | "
+                         f"[{mg['low']:+.3f}, {mg['high']:+.3f}] |")
     (args.out / "eval.md").write_text("\n".join(lines) + "\n")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from stack.core.config import INPUT_PRIORS, ROTATIONS
+from stack.core.config import INPUT_PRIORS, LR_SCHEDULES, ROTATIONS
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -19,13 +19,15 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steps", type=int, default=0, metavar="N", help="stop after N steps (default: no cap)")
     p.add_argument("--batch-size", type=int, default=16, metavar="B", help="batch size (default 16)")
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate (default 1e-3; finetune 2e-4)")
+    p.add_argument("--lr-schedule", choices=LR_SCHEDULES, default="constant",
+                   help="'cosine' decays the learning rate to 0 over the run's steps (default constant)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, batch order and rotations (default 0)")
     p.add_argument("--loss", choices=("class_balanced", "cross_entropy"), default="class_balanced",
                    help="class-balanced CE with 5x occupied (the paper) or plain CE (default class_balanced)")
     p.add_argument("--no-rotate", action="store_true", help="switch off random-rotation augmentation")
-    p.add_argument("--rotation", choices=ROTATIONS, default="continuous",
+    p.add_argument("--rotation", choices=ROTATIONS, default=None,
                    help="rotation angles: uniform in [0, 360) deg, multiples of 90 deg, or 'dihedral' = "
-                   "multiples of 90 deg and mirror images (default continuous)")
+                   "multiples of 90 deg and mirror images (default continuous; finetune: the base's)")
     p.add_argument("--bn-batches", type=int, default=50, metavar="N",
                    help="batches over which batch norm's statistics are re-estimated after each epoch "
                    "(default 50; 0 keeps the moving averages)")
@@ -76,10 +78,11 @@ def _train(args: argparse.Namespace) -> int:
     from stack.prediction.training import train_model
 
     lr = args.lr if args.lr is not None else (2e-4 if args.base else 1e-3)
+    rotation = args.rotation or (_base_rotation(args.base, args.home) if args.base else "continuous")
     train = PredictionTrainConfig(loss=args.loss, epochs=args.epochs, batch_size=args.batch_size, lr=lr,
-                                  seed=args.seed, rotate=not args.no_rotate, rotation=args.rotation,
+                                  seed=args.seed, rotate=not args.no_rotate, rotation=rotation,
                                   max_steps=args.max_steps, bn_recalibration_batches=args.bn_batches,
-                                  threads=args.threads)
+                                  threads=args.threads, lr_schedule=args.lr_schedule)
     pred = PredictionConfig()
     if args.width is not None:
         pred = dataclasses.replace(pred, width=args.width, input_prior=args.input_prior)
@@ -97,3 +100,10 @@ def _train(args: argparse.Namespace) -> int:
     bar.close()
     sys.stdout.write(json.dumps(info.public(), indent=2) + "\n")
     return 0
+
+
+def _base_rotation(base: str, home: Path | None) -> str:
+    """The rotation augmentation model ``base`` was trained with (old checkpoints: continuous)."""
+    from stack.prediction.registry import resolve
+
+    return str(resolve(base, home).meta.get("train", {}).get("rotation", "continuous"))

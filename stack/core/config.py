@@ -348,6 +348,7 @@ class WorldConfig:
 
 INPUT_PRIORS = ("none", "wall_extension")
 ROTATIONS = ("continuous", "right_angles", "dihedral")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True, slots=True)
@@ -396,6 +397,9 @@ class PredictionTrainConfig:
     # after each epoch, batch norm's running statistics are re-estimated over this many batches
     # with the epoch's final weights (0: keep the moving averages); see training.recalibrate_batch_norm
     bn_recalibration_batches: int = 50
+    # "constant": lr throughout; "cosine": lr * (1 + cos(pi * step / steps)) / 2, falling to 0 at the
+    # last step (Loshchilov & Hutter 2017), so the final weights are not those of a noisy constant step
+    lr_schedule: str = "constant"
 
     def __post_init__(self) -> None:
         _positive(self, "epochs", "batch_size", "lr", "adam_beta1", "threads")
@@ -405,6 +409,9 @@ class PredictionTrainConfig:
                               f"got {self.loss!r}")
         if self.rotation not in ROTATIONS:
             raise ConfigError(f"PredictionTrainConfig.rotation must be one of {ROTATIONS}, got {self.rotation!r}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"PredictionTrainConfig.lr_schedule must be one of {LR_SCHEDULES}, "
+                              f"got {self.lr_schedule!r}")
 
 
 # --------------------------------------------------------------------------- planning

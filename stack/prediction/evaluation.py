@@ -2,7 +2,9 @@
 
 ``model`` is the network's argmax after the post-processing the planner gets (closing when
 ``PredictionConfig.closing_enabled``), ``model_raw`` the argmax alone; ``keep_unknown`` and
-``wall_extension`` are the baselines of stack/prediction/baselines.py.
+``wall_extension`` are the baselines of stack/prediction/baselines.py. Each method's report also
+holds ``occupied_by_world``: its occupied TP/FP/FN per world, for the world-level bootstrap of
+``metrics.f1_margin``.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from stack.core.config import PredictionConfig
 from stack.prediction.baselines import keep_unknown, wall_extension
 from stack.prediction.dataset import WindowDataset
 from stack.prediction.encoding import classes_to_codes, codes_to_classes
-from stack.prediction.metrics import Confusion, hidden_mask
+from stack.prediction.metrics import Confusion, hidden_mask, occupied_counts
 from stack.prediction.postprocess import close_occupied
 from stack.prediction.predictor import WindowModel, decide
 
@@ -28,6 +30,9 @@ def evaluate(data: WindowDataset, model: WindowModel | None, prediction: Predict
     cfg = prediction or PredictionConfig()
     n_out = data.targets.shape[-1]
     conf = {m: Confusion() for m in METHODS if model is not None or not m.startswith("model")}
+    worlds = sorted({r.world for r in data.records})
+    world_of = np.array([worlds.index(r.world) for r in data.records], dtype=np.int64)
+    by_world = {m: np.zeros((len(worlds), 3), np.int64) for m in conf}
     n = len(data)
     for start in range(0, n, batch_size):
         ins = data.inputs[start:start + batch_size]
@@ -42,9 +47,11 @@ def evaluate(data: WindowDataset, model: WindowModel | None, prediction: Predict
             preds["model"] = codes_to_classes(codes)
         for name, p in preds.items():
             conf[name].add(p, tgs, mask)
+            np.add.at(by_world[name], world_of[start:start + batch_size], occupied_counts(p, tgs, mask))
         if progress is not None:
             progress(min(start + batch_size, n), n)
-    return {name: c.report() for name, c in conf.items()}
+    return {name: {**c.report(), "occupied_by_world": dict(zip(worlds, by_world[name].tolist(), strict=True))}
+            for name, c in conf.items()}
 
 
 def calibrate_offset(data: WindowDataset, model: WindowModel, offsets: tuple[float, ...],

@@ -18,6 +18,10 @@ target wall cell lies within one cell of it, a target wall cell as found when a 
 does (the boundary-F1 of segmentation benchmarks). The mapper's walls are one or two cells
 thick, so a wall predicted one cell off scores zero in the exact metric although a planner with
 a 0.4 m obstacle radius cannot tell the difference.
+
+Margins between two methods (``f1_margin``): windows of one world are strongly correlated (the
+same walls seen from neighbouring poses), so the interval of an occupied-F1 difference comes from
+a paired bootstrap over worlds (clusters), not over windows or cells.
 """
 
 from __future__ import annotations
@@ -94,6 +98,47 @@ class Confusion:
         out["coverage"] = _ratio(self.known, self.hidden)
         out["hidden_cells"] = self.hidden
         return out
+
+
+def occupied_counts(pred: NDArray[np.uint8], target: NDArray[np.uint8],
+                    mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """(B, 3) occupied-class TP, FP, FN of each sample on its ``mask`` cells."""
+    p, t = (pred == OCC) & mask, (target == OCC) & mask
+    axes = (-2, -1)
+    return np.stack([(p & t).sum(axes), (p & ~t).sum(axes), (~p & t).sum(axes)], axis=-1).astype(np.int64)
+
+
+@dataclass(frozen=True, slots=True)
+class Margin:
+    """Occupied F1 of method a minus method b, with a percentile bootstrap interval over worlds."""
+
+    difference: float
+    low: float
+    high: float
+    level: float
+    worlds: int
+
+
+def f1_margin(a: NDArray[np.int64], b: NDArray[np.int64], *, resamples: int = 2000, level: float = 0.95,
+              seed: int = 0) -> Margin:
+    """Micro-F1(a) - micro-F1(b) from (worlds, 3) TP/FP/FN counts of the same worlds, and its interval.
+
+    Each resample draws worlds with replacement and scores both methods on the same draw (paired)."""
+    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != 3 or len(a) == 0:
+        raise ConfigError(f"f1_margin wants two (worlds, 3) count arrays of one shape, got {a.shape}, {b.shape}")
+
+    def f1(c: NDArray[np.int64]) -> NDArray[np.float64]:
+        tp, fp, fn = c[..., 0], c[..., 1], c[..., 2]
+        den = 2 * tp + fp + fn
+        return np.where(den > 0, 2 * tp / np.maximum(den, 1), 0.0)
+
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(a), size=(resamples, len(a)))
+    diffs = f1(a[pick].sum(axis=1)) - f1(b[pick].sum(axis=1))
+    tail = 100 * (1 - level) / 2
+    lo, hi = np.percentile(diffs, [tail, 100 - tail])
+    point = float(f1(a.sum(axis=0)) - f1(b.sum(axis=0)))
+    return Margin(round(point, 4), round(float(lo), 4), round(float(hi), 4), level, len(a))
 
 
 def _ratio(a: int, b: int) -> float:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -106,6 +107,13 @@ def recalibrate_batch_norm(net: UNet, data: WindowDataset, train: PredictionTrai
     net.train(was_training)
 
 
+def learning_rate(train: PredictionTrainConfig, step: int, total: int) -> float:
+    """Learning rate of optimiser step ``step`` (0-based) of ``total`` under ``train.lr_schedule``."""
+    if train.lr_schedule == "cosine":
+        return train.lr * 0.5 * (1.0 + math.cos(math.pi * step / total))
+    return train.lr
+
+
 def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTrainConfig,
         output_cells: int, progress: Progress | None = None,
         on_epoch: Callable[[int, list[float]], None] | None = None) -> list[float]:
@@ -130,6 +138,8 @@ def fit(net: UNet, data: WindowDataset, weights: np.ndarray, train: PredictionTr
                 break
             idx = order[b * train.batch_size:(b + 1) * train.batch_size]
             x, y = make_batch(data, idx, rng, train.rotate, output_cells, train.rotation, net.input_prior)
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(train, step, total)
             loss = weighted_cross_entropy(crop_logits(net(x), output_cells), y, w)
             opt.zero_grad(set_to_none=True)
             loss.backward()

@@ -1,7 +1,8 @@
 """Continual learning in a new environment, as the paper does it (Sec. V, "fine-tuned"):
 
 1. drive the new environment at low speed and record self-supervised pairs (``collect``),
-2. fine-tune the shipped (or any registered) model on them offline (``train_model`` with a base),
+2. fine-tune the shipped (or any registered) model on them offline (``train_model`` with a base,
+   keeping the base's loss beta and rotation augmentation),
 3. re-evaluate base and fine-tuned model on pairs recorded in held-out worlds of the same
    environment (other seeds, or other maps), against the baselines.
 
@@ -11,6 +12,7 @@ Each step is its own command as well (``prednav collect``, ``prednav finetune``,
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -70,10 +72,15 @@ def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, b
     say(f"collecting {len(eval_worlds)} evaluation world(s)")
     held = collect(eval_worlds, eval_dir, speed_mps=speed_mps, seed=seed + 50_000, progress=collect_progress)
     base_net, base_info = load_model(base, home)
-    beta = base_info.meta.get("train", {}).get("cb_beta", PredictionConfig().cb_beta)
+    base_train = base_info.meta.get("train", {})
+    beta = base_train.get("cb_beta", PredictionConfig().cb_beta)
     say(f"fine-tuning {base_info.id} -> {model_id}")
     # a step budget, not epochs: adaptation data sets differ in size (epochs only bound it)
     train = train or PredictionTrainConfig(epochs=100, max_steps=500, lr=2e-4, seed=seed)
+    # the base's augmentation, as its loss beta: continuous angles would turn the straight walls it
+    # learnt into staircases (docs/prediction/README.md)
+    train = dataclasses.replace(train, rotate=base_train.get("rotate", train.rotate),
+                                rotation=base_train.get("rotation", train.rotation))
     train_model([train_dir], model_id, prediction=PredictionConfig(cb_beta=beta), train=train, home=home,
                 base=base, progress=train_progress)
     new_net, new_info = load_model(model_id, home)

@@ -23,6 +23,14 @@ def test_adapt_collects_finetunes_registers_and_scores(tmp_path: Path, capsys: p
     assert report["train_samples"] > 0 and report["eval_samples"] > 0
     assert set(report["scores"]) == {"base", "adapted", "wall_extension", "keep_unknown"}
     assert report["worlds"] == ["straight:1"] and report["eval_worlds"] == ["straight:2"]
+    # fine-tuning keeps the base's augmentation (the shipped model's is not the default)
+    shipped_rotation = resolve("zero-shot").meta["train"]["rotation"]
+    assert shipped_rotation != "continuous" and info.meta["train"]["rotation"] == shipped_rotation
+    data = str(tmp_path / "datasets" / "adapt-straight-ft" / "train")
+    for extra, rotation in (([], shipped_rotation), (["--rotation", "continuous"], "continuous")):
+        assert main(["finetune", "--base", "zero-shot", "--data", data, "--id", "ft-cli", "--max-steps", "1",
+                     "--home", str(tmp_path), *extra]) == 0
+        assert resolve("ft-cli", tmp_path).meta["train"]["rotation"] == rotation
 
 
 def test_adapt_refuses_evaluating_on_its_training_worlds(tmp_path: Path) -> None:
