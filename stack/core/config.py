@@ -380,7 +380,8 @@ class PredictionConfig:
 @dataclass(frozen=True, slots=True)
 class PredictionTrainConfig:
     """Training of the U-Net (Sec. IV-A-3/4). The paper gives the loss and augmentation, not the
-    optimiser: plain Adam (lr 1e-3, betas 0.9/0.999), chosen for short CPU runs, not tuned."""
+    optimiser: plain Adam (lr 1e-3, betas 0.9/0.999), chosen for short CPU runs, not tuned; the
+    shipped model adds a cosine-decay run (model card)."""
 
     loss: str = "class_balanced"  # or "cross_entropy" (the ablation of the paper's Fig. 4)
     epochs: int = 10
