@@ -23,8 +23,8 @@ from stack.core.window import extract_window, input_window
 from stack.prediction.encoding import OCC, classes_to_codes, codes_to_classes
 from stack.prediction.postprocess import close_occupied, merge
 from stack.prediction.registry import ModelInfo, load_model, occupied_offset
-from stack.prediction.training import crop_logits, encode_inputs
-from stack.prediction.unet import UNet, fold_batch_norm
+from stack.prediction.training import encode_inputs
+from stack.prediction.unet import UNet, center_logits, fold_batch_norm
 
 
 class WindowModel:
@@ -50,7 +50,7 @@ class WindowModel:
         """(B, 120, 120) ROS codes -> (B, 3, 150, 150) class logits."""
         x = encode_inputs(codes_to_classes(inputs), self.output_cells, self.net.input_prior)
         with torch.inference_mode():
-            return crop_logits(self.net(x), self.output_cells)
+            return center_logits(self.net, x, self.output_cells)
 
     def predict_codes(self, inputs: NDArray[np.int8]) -> NDArray[np.int8]:
         """(B, 120, 120) ROS codes -> (B, 150, 150) predicted ROS codes (argmax, no closing)."""

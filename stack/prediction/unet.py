@@ -129,6 +129,43 @@ class UNet(nn.Module):
         return x
 
 
+def center_logits(net: UNet, x: torch.Tensor, cells: int) -> torch.Tensor:
+    """The central ``cells`` x ``cells`` of ``net(x)``, each up-layer run only where that crop needs it.
+
+    A 4x4 stride-2 transposed convolution with padding 1 gives output o from inputs
+    floor((o - 1) / 2) and floor((o + 1) / 2), so a band of outputs needs a band of inputs one
+    cell wider each side at half the size; the extra border outputs are cut off again. Per-cell
+    layers (batch norm in eval mode, ReLU) do not widen the band, so in eval mode the result is
+    that of ``net(x)`` cropped. The 150-cell window is 59 % of the 256 canvas per side, and the
+    last two up-layers cost most: ~1 ms of the shipped model's ~7 ms on this CPU.
+    """
+    side = x.shape[-1]
+    if net.training or x.ndim != 4 or x.shape[-2] != side or not 0 < cells <= side:
+        raise ConfigError(f"center_logits wants an eval-mode net and a square (B, C, N, N) input with "
+                          f"0 < cells <= N, got {tuple(x.shape)} and cells={cells}")
+    skips: list[torch.Tensor] = []
+    for layer in net.down:
+        x = layer(x)
+        skips.append(x)
+    bands = []  # per up-layer, from the last: input band [i0, i1) and the wanted output band [o0, o1)
+    o0, size = (side - cells) // 2, side
+    o1 = o0 + cells
+    for _ in net.up:
+        size //= 2
+        i0, i1 = max(0, (o0 - 1) // 2), min(size, o1 // 2 + 1)
+        bands.append((i0, i1, o0, o1))
+        o0, o1 = i0, i1
+    x = skips.pop()
+    for k, (layer, (i0, i1, o0, o1)) in enumerate(zip(net.up, reversed(bands), strict=True)):
+        if k == 0:
+            x = x[:, :, i0:i1, i0:i1]
+        else:
+            skip = skips.pop()
+            x = torch.cat([x, skip[:, :, i0:i1, i0:i1]], dim=1)
+        x = layer(x)[:, :, o0 - 2 * i0:o1 - 2 * i0, o0 - 2 * i0:o1 - 2 * i0]
+    return x
+
+
 def fold_batch_norm(net: UNet) -> UNet:
     """An inference copy of ``net`` with each batch norm folded into the convolution before it.
 

@@ -10,7 +10,8 @@ from torch import nn
 
 from stack.core import ConfigError
 from stack.core.config import PredictionConfig
-from stack.prediction.unet import CANVAS, UNet, parameter_count
+from stack.prediction.training import crop_logits
+from stack.prediction.unet import CANVAS, UNet, center_logits, parameter_count
 
 
 def _convs(net: UNet) -> tuple[list[nn.Conv2d], list[nn.ConvTranspose2d]]:
@@ -76,3 +77,21 @@ def test_bad_input_and_inconsistent_filters_raise() -> None:
     bad = dataclasses.replace(PredictionConfig(), decoder_filters=(512, 1024, 1024, 1024, 512, 256, 64))
     with pytest.raises(ConfigError, match="skips"):
         UNet(bad)
+
+
+def test_center_logits_equal_the_cropped_full_output() -> None:
+    torch.manual_seed(0)
+    net = UNet(PredictionConfig(width=0.0625)).eval()
+    for m in net.modules():  # non-trivial statistics, so a band error would show
+        if isinstance(m, nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+    x = torch.randn(2, 3, CANVAS, CANVAS)
+    with torch.inference_mode():
+        full = net(x)
+        for cells in (150, 149, 7, CANVAS):
+            got = center_logits(net, x, cells)
+            assert got.shape == (2, 3, cells, cells)
+            torch.testing.assert_close(got, crop_logits(full, cells), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ConfigError, match="eval-mode"):
+        center_logits(net.train(), x, 150)
