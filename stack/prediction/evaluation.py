@@ -31,7 +31,8 @@ def evaluate(data: WindowDataset, model: WindowModel | None, prediction: Predict
     n_out = data.targets.shape[-1]
     conf = {m: Confusion() for m in METHODS if model is not None or not m.startswith("model")}
     worlds = sorted({r.world for r in data.records})
-    world_of = np.array([worlds.index(r.world) for r in data.records], dtype=np.int64)
+    index = {w: i for i, w in enumerate(worlds)}
+    world_of = np.array([index[r.world] for r in data.records], dtype=np.int64)
     by_world = {m: np.zeros((len(worlds), 3), np.int64) for m in conf}
     n = len(data)
     for start in range(0, n, batch_size):

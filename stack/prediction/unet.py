@@ -117,15 +117,27 @@ class UNet(nn.Module):
         c = self.in_channels
         if x.ndim != 4 or x.shape[1] != c or x.shape[2] % 128 or x.shape[3] % 128:
             raise ConfigError(f"UNet input must be (B, {c}, 128k, 128k), got {tuple(x.shape)}")
+        return self.decode(self.encode(x))
+
+    def encode(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """The output of every encoder layer, the bottleneck last."""
         skips: list[torch.Tensor] = []
         for layer in self.down:
             x = layer(x)
             skips.append(x)
+        return skips
+
+    def decode(self, skips: list[torch.Tensor],
+               bands: list[tuple[int, int, int, int]] | None = None) -> torch.Tensor:
+        """Logits from the encoder outputs (consumed). With ``bands`` (``center_bands``), up-layer k
+        runs on rows and columns [i0, i1) of its input only and keeps its outputs [o0, o1)."""
         x = skips.pop()  # the bottleneck feeds up-layer 1 without a skip
         for k, layer in enumerate(self.up):
-            if k > 0:
-                x = torch.cat([x, skips.pop()], dim=1)
+            i0, i1, o0, o1 = bands[k] if bands else (0, None, 0, None)
+            x = x[:, :, i0:i1, i0:i1] if k == 0 else torch.cat([x, skips.pop()[:, :, i0:i1, i0:i1]], dim=1)
             x = layer(x)
+            if bands:
+                x = x[:, :, o0 - 2 * i0:o1 - 2 * i0, o0 - 2 * i0:o1 - 2 * i0]
         return x
 
 
@@ -143,27 +155,21 @@ def center_logits(net: UNet, x: torch.Tensor, cells: int) -> torch.Tensor:
     if net.training or x.ndim != 4 or x.shape[-2] != side or not 0 < cells <= side:
         raise ConfigError(f"center_logits wants an eval-mode net and a square (B, C, N, N) input with "
                           f"0 < cells <= N, got {tuple(x.shape)} and cells={cells}")
-    skips: list[torch.Tensor] = []
-    for layer in net.down:
-        x = layer(x)
-        skips.append(x)
-    bands = []  # per up-layer, from the last: input band [i0, i1) and the wanted output band [o0, o1)
-    o0, size = (side - cells) // 2, side
-    o1 = o0 + cells
-    for _ in net.up:
+    return net.decode(net.encode(x), center_bands(side, cells))
+
+
+def center_bands(side: int, cells: int) -> list[tuple[int, int, int, int]]:
+    """Per up-layer, first to last: the input band [i0, i1) it needs and the output band [o0, o1)
+    it keeps, for the central ``cells`` of a ``side`` canvas (see ``center_logits``)."""
+    bands = []
+    o0 = (side - cells) // 2
+    o1, size = o0 + cells, side
+    for _ in range(7):
         size //= 2
         i0, i1 = max(0, (o0 - 1) // 2), min(size, o1 // 2 + 1)
         bands.append((i0, i1, o0, o1))
         o0, o1 = i0, i1
-    x = skips.pop()
-    for k, (layer, (i0, i1, o0, o1)) in enumerate(zip(net.up, reversed(bands), strict=True)):
-        if k == 0:
-            x = x[:, :, i0:i1, i0:i1]
-        else:
-            skip = skips.pop()
-            x = torch.cat([x, skip[:, :, i0:i1, i0:i1]], dim=1)
-        x = layer(x)[:, :, o0 - 2 * i0:o1 - 2 * i0, o0 - 2 * i0:o1 - 2 * i0]
-    return x
+    return bands[::-1]
 
 
 def fold_batch_norm(net: UNet) -> UNet:
