@@ -1,7 +1,8 @@
 """Are an experiment's worlds kept apart from what its models were trained on?
 
 A learned prediction mode (``zero-shot`` or a model id) lists the worlds of its training data in
-its registry entry (``data.worlds``, and its base model's, for a fine-tuned one). A trial world
+its registry entry (``data.worlds``; a fine-tuned one also its base models', recorded in
+``train.base.worlds``, or found through the base's entry for older models). A trial world
 counts as seen when a generated world has the same generator and seed, or a map world the same
 map at any seed (another start/goal pair in a building the model has learned is not a new
 building). ``prednav experiment`` writes the verdict into summary.md.
@@ -61,6 +62,9 @@ def training_worlds(model: str, home: Path | None = None) -> frozenset[str]:
         info = resolve(current, home)
         keys |= {world_key(w) for w in info.meta.get("data", {}).get("worlds", [])}
         base = (info.meta.get("train") or {}).get("base") or {}
+        if "worlds" in base:  # the whole lineage, recorded when it was fine-tuned
+            keys |= {world_key(w) for w in base["worlds"]}
+            break
         current = base.get("id")
     return frozenset(keys)
 

@@ -63,6 +63,7 @@ def test_finetune_starts_from_the_base_weights(tiny_model: ModelInfo, tiny_data:
     train = PredictionTrainConfig(epochs=1, batch_size=4, max_steps=1, rotate=True, seed=5, lr=1e-12)
     info = train_model([tiny_data.out_dir], "tiny-ft", train=train, home=home, base="tiny")
     assert info.meta["train"]["base"]["id"] == "tiny" and info.meta["model"] == tiny_model.meta["model"]
+    assert info.meta["train"]["base"]["worlds"] == tiny_model.meta["data"]["worlds"]  # the lineage's worlds
     base, _ = load_model("tiny", home)
     tuned, _ = load_model("tiny-ft", home)
     w0, w1 = base.down[0][0].weight, tuned.down[0][0].weight

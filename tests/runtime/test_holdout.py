@@ -1,5 +1,6 @@
 """Test worlds kept apart from training: the shipped missions against the shipped model."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -37,3 +38,17 @@ def test_an_experiment_on_training_seeds_is_flagged(tmp_path: Path) -> None:
     assert not verdict.held_out
     assert verdict.overlap["zero-shot"] == ("office:0", "office:1", "office:2")
     assert verdict.line().startswith("NOT held out") and "office:1" in verdict.line()
+
+
+def test_a_fine_tuned_model_keeps_its_lineage_without_its_base(tmp_path: Path) -> None:
+    models = tmp_path / "models"
+    models.mkdir()
+
+    def entry(model_id: str, worlds: list[str], base: dict[str, object] | None) -> None:
+        doc = {"model": {}, "data": {"worlds": worlds}, "train": {"base": base}, "file": f"{model_id}.pt"}
+        (models / f"{model_id}.json").write_text(json.dumps(doc))
+
+    entry("site", ["office:20000"], {"id": "gone", "worlds": ["l_turn:3", "building_31@1"]})
+    assert training_worlds("site", tmp_path) == {"office:20000", "l_turn:3", "map:building_31"}
+    entry("older", ["office:20001"], {"id": "site"})  # no recorded lineage: followed through the registry
+    assert training_worlds("older", tmp_path) == {"office:20001", "office:20000", "l_turn:3", "map:building_31"}
