@@ -106,4 +106,4 @@ def _base_rotation(base: str, home: Path | None) -> str:
     """The rotation augmentation model ``base`` was trained with (old checkpoints: continuous)."""
     from stack.prediction.registry import resolve
 
-    return str(resolve(base, home).meta.get("train", {}).get("rotation", "continuous"))
+    return str(resolve(base, home).train.get("rotation", "continuous"))

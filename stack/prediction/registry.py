@@ -42,11 +42,15 @@ class ModelInfo:
     def width(self) -> float:
         return float(self.meta["model"]["width"])
 
+    @property
+    def train(self) -> dict[str, Any]:
+        """How it was trained (loss, augmentation, base model); empty for a bare checkpoint."""
+        return self.meta.get("train") or {}
+
     def public(self) -> dict[str, Any]:
         """A JSON-ready summary for listings (``GET /api/models``, ``prednav models``)."""
-        train = self.meta.get("train", {})
         return {"id": self.id, "shipped": self.shipped, "file": str(self.path), "width": self.width,
-                "loss": train.get("loss"), "parameters": self.meta.get("parameters"),
+                "loss": self.train.get("loss"), "parameters": self.meta.get("parameters"),
                 "created": self.meta.get("created"), "data_hash": self.meta.get("data", {}).get("hash"),
                 "eval": self.meta.get("eval", {})}
 

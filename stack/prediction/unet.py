@@ -155,16 +155,16 @@ def center_logits(net: UNet, x: torch.Tensor, cells: int) -> torch.Tensor:
     if net.training or x.ndim != 4 or x.shape[-2] != side or not 0 < cells <= side:
         raise ConfigError(f"center_logits wants an eval-mode net and a square (B, C, N, N) input with "
                           f"0 < cells <= N, got {tuple(x.shape)} and cells={cells}")
-    return net.decode(net.encode(x), center_bands(side, cells))
+    return net.decode(net.encode(x), center_bands(side, cells, len(net.up)))
 
 
-def center_bands(side: int, cells: int) -> list[tuple[int, int, int, int]]:
+def center_bands(side: int, cells: int, layers: int) -> list[tuple[int, int, int, int]]:
     """Per up-layer, first to last: the input band [i0, i1) it needs and the output band [o0, o1)
     it keeps, for the central ``cells`` of a ``side`` canvas (see ``center_logits``)."""
     bands = []
     o0 = (side - cells) // 2
     o1, size = o0 + cells, side
-    for _ in range(7):
+    for _ in range(layers):
         size //= 2
         i0, i1 = max(0, (o0 - 1) // 2), min(size, o1 // 2 + 1)
         bands.append((i0, i1, o0, o1))
@@ -176,8 +176,8 @@ def fold_batch_norm(net: UNet) -> UNet:
     """An inference copy of ``net`` with each batch norm folded into the convolution before it.
 
     In eval mode batch norm is an affine map per channel, so it becomes the convolution's scale
-    and bias (one pass over the activations fewer per layer; ~0.4 ms of the shipped model's
-    ~7 ms on this CPU). The copy is for inference only: it no longer has batch-norm statistics.
+    and bias (one pass over the activations fewer per layer; ~0.4 ms per window for the shipped
+    model on this CPU). The copy is for inference only: it no longer has batch-norm statistics.
     """
     folded = copy.deepcopy(net).eval()
     for layer in (*folded.down, *folded.up):

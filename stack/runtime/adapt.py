@@ -72,15 +72,14 @@ def adapt(worlds: Sequence[str], eval_worlds: Sequence[str], model_id: str, *, b
     say(f"collecting {len(eval_worlds)} evaluation world(s)")
     held = collect(eval_worlds, eval_dir, speed_mps=speed_mps, seed=seed + 50_000, progress=collect_progress)
     base_net, base_info = load_model(base, home)
-    base_train = base_info.meta.get("train", {})
-    beta = base_train.get("cb_beta", PredictionConfig().cb_beta)
+    beta = base_info.train.get("cb_beta", PredictionConfig().cb_beta)
     say(f"fine-tuning {base_info.id} -> {model_id}")
     # a step budget, not epochs: adaptation data sets differ in size (epochs only bound it)
     train = train or PredictionTrainConfig(epochs=100, max_steps=500, lr=2e-4, seed=seed)
     # the base's augmentation, as its loss beta: continuous angles would turn the straight walls it
     # learnt into staircases (docs/prediction/README.md)
-    train = dataclasses.replace(train, rotate=base_train.get("rotate", train.rotate),
-                                rotation=base_train.get("rotation", train.rotation))
+    train = dataclasses.replace(train, rotate=base_info.train.get("rotate", train.rotate),
+                                rotation=base_info.train.get("rotation", train.rotation))
     train_model([train_dir], model_id, prediction=PredictionConfig(cb_beta=beta), train=train, home=home,
                 base=base, progress=train_progress)
     new_net, new_info = load_model(model_id, home)

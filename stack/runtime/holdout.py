@@ -61,7 +61,7 @@ def training_worlds(model: str, home: Path | None = None) -> frozenset[str]:
         seen_ids.add(current)
         info = resolve(current, home)
         keys |= {world_key(w) for w in info.meta.get("data", {}).get("worlds", [])}
-        base = (info.meta.get("train") or {}).get("base") or {}
+        base = info.train.get("base") or {}
         if "worlds" in base:  # the whole lineage, recorded when it was fine-tuned
             keys |= {world_key(w) for w in base["worlds"]}
             break
