@@ -4,7 +4,7 @@
 Two sources (docs/hardware.md describes the messages):
 
   --world SPEC     a simulated drive: the world's route driven at --drive-speed with the
-                   simulated depth camera and mapper (stack.runtime.scripted_drive); poses at
+                   simulated depth camera and mapper (stack.runtime.tools.scripted_drive); poses at
                    the camera rate, maps at the mapper's ~3 Hz.
   --log FILE       a recorded prednav trial log (JSON lines): its 50 Hz poses and its maps.
 
@@ -23,15 +23,15 @@ import sys
 import numpy as np
 
 from stack.core import OccupancyGrid
-from stack.runtime.mapper_bridge import MapperClient
-from stack.runtime.mapper_replay import replay
+from stack.runtime.bridge.mapper_bridge import MapperClient
+from stack.runtime.bridge.replay import replay
 from stack.runtime.telemetry import decode_grid, read_records
 
 log = logging.getLogger("send_mapper_messages")
 
 
 def from_world(spec: str, drive_speed: float, seed: int) -> tuple[list[list[float]], list[tuple[float, OccupancyGrid]]]:
-    from stack.runtime.scripted_drive import drive_route
+    from stack.runtime.tools.scripted_drive import drive_route
     from stack.world.spec import load_world
 
     world = load_world(spec)

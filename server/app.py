@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from importlib import resources
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -31,7 +32,8 @@ from stack.core import ConfigError, InvalidPoseError, UnknownNameError
 
 log = logging.getLogger(__name__)
 
-WEBUI_DIR = Path(__file__).resolve().parent.parent / "webui"  # the operator console (static files)
+# The operator console (static files), package data of ``server`` so a wheel install serves it too.
+WEBUI_DIR = Path(str(resources.files("server") / "webui"))
 
 PLACEHOLDER_PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>prednav</title></head>

@@ -1,12 +1,13 @@
 """SQLite engine (WAL journal, busy timeout), sessions and start-up migrations.
 
 The schema comes only from Alembic: ``migrate(url)`` runs ``alembic upgrade head``
-programmatically with the repository's ``alembic/`` scripts; ``create_all`` is never used.
+programmatically with the package's ``server/migrations/`` scripts; ``create_all`` is never used.
 """
 
 from __future__ import annotations
 
 import logging
+from importlib import resources
 from pathlib import Path
 
 from sqlalchemy import Engine, create_engine, event, update
@@ -16,8 +17,8 @@ from server.tables import Trial, TrialState, utcnow
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-ALEMBIC_DIR = REPO_ROOT / "alembic"
+# The migrations are package data of ``server`` (server/migrations), so a wheel install migrates too.
+ALEMBIC_DIR = Path(str(resources.files("server") / "migrations"))
 BUSY_TIMEOUT_MS = 5000
 
 
@@ -45,7 +46,7 @@ def alembic_config(url: str):  # -> alembic.config.Config
     """The Alembic config of the repository's migrations, pointed at ``url``."""
     from alembic.config import Config
 
-    cfg = Config(str(REPO_ROOT / "alembic.ini"))
+    cfg = Config()  # no ini file: the options below are all a migration needs (alembic.ini is for the CLI)
     cfg.set_main_option("script_location", str(ALEMBIC_DIR))
     cfg.set_main_option("sqlalchemy.url", url)
     cfg.attributes["configure_logger"] = False

@@ -1,5 +1,5 @@
 """The database tables (SQLAlchemy 2 ``Mapped`` models). Alembic owns the schema: every change
-here comes with a migration in ``alembic/versions`` (tests/server/test_migrations.py checks that
+here comes with a migration in ``server/migrations/versions`` (tests/server/test_migrations.py checks that
 the migrated schema equals these models).
 
 Times are naive UTC. A trial's automatic ``outcome`` (what the runtime reported) and its

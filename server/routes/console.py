@@ -1,6 +1,6 @@
 """GET /api/console: what the operator console needs to know about this server (limits, ports).
 
-The console itself (webui/, static files) is served at ``/`` by ``create_app``.
+The console itself (server/webui/, static files) is served at ``/`` by ``create_app``.
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ from server.specs import (
 )
 from server.tables import Experiment, ExperimentState, Trial, TrialState, utcnow
 from stack.core import ConfigError
-from stack.runtime.experiment import summarise
+from stack.runtime.batch.experiment import summarise
 from stack.runtime.missions import ExperimentSpec, parse_experiment
 
 router = APIRouter(tags=["experiments"])

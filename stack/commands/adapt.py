@@ -39,7 +39,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from stack.core.config import PredictionTrainConfig
-    from stack.runtime.adapt import adapt
+    from stack.runtime.tools.adapt import adapt
 
     torch.set_num_threads(args.threads)
     train = PredictionTrainConfig(epochs=100, max_steps=args.max_steps, lr=args.lr, seed=args.seed,

@@ -30,11 +30,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from stack.runtime.bench import all_cases, run_bench
-    from stack.runtime.bench.realtime import realtime_factors
+    from stack.runtime.tools.bench import all_cases, run_bench
+    from stack.runtime.tools.bench.realtime import realtime_factors
 
     if args.warm_start_study:
-        from stack.runtime.bench.planning import warm_start_study
+        from stack.runtime.tools.bench.planning import warm_start_study
 
         text = json.dumps(warm_start_study(), indent=2)
         if args.json:

@@ -38,7 +38,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from stack.core.config import StackConfig, with_overrides
-    from stack.runtime.collect import collect
+    from stack.runtime.tools.collect import collect
 
     bar = tqdm(total=len(args.worlds), desc="collect", unit="world", file=sys.stderr)
     total = 0

@@ -32,7 +32,7 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from stack.core import ConfigError
-    from stack.runtime.experiment import run_experiment
+    from stack.runtime.batch.experiment import run_experiment
     from stack.runtime.missions import load_experiment
 
     if args.trials is not None and args.trials < 1:

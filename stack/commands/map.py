@@ -47,13 +47,13 @@ def _demo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from stack.core.config import DepthCameraConfig
-    from stack.runtime.perception_figures import (
+    from stack.runtime.tools.perception_figures import (
         depth_image,
         observed_map_image,
         removed_pixels,
         showcase_frame,
     )
-    from stack.runtime.scripted_drive import drive_route
+    from stack.runtime.tools.scripted_drive import drive_route
     from stack.world.render import render, save_png
     from stack.world.shipped import shipped_maps
     from stack.world.spec import load_world

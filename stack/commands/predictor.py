@@ -189,7 +189,7 @@ def _report(args: argparse.Namespace) -> int:
     from stack.prediction.evaluation import evaluate
     from stack.prediction.predictor import WindowModel
     from stack.prediction.registry import load_model
-    from stack.runtime.prediction_figures import metric_chart, side_by_side
+    from stack.runtime.tools.prediction_figures import metric_chart, side_by_side
 
     torch.set_num_threads(args.threads)
     models = {}

@@ -19,7 +19,7 @@ clearance window (window.py) are parameters; the box bounds (v_max, goal box, wi
 the solver's lbx/ubx inputs. Variables are ordered stage-wise (x_k with dt as a sixth state,
 u_k) and constraints as [gap_k, path_k], so Fatrop's structure detection accepts the same NLP.
 
-Measured on this 2-core machine with ``prednav bench`` (stack/runtime/bench/control.py: a 40-cycle
+Measured on this 2-core machine with ``prednav bench`` (stack/runtime/tools/bench/control.py: a 40-cycle
 receding-horizon drive through a corridor with alternating discs, horizon point 6 m ahead,
 v_max 4 m/s; 60 timed calls after warm-up; the machine is shared: a run under heavier load
 read warm p50/p99 Fatrop 6.0/9.8 ms vs IPOPT 9.7/14.3 ms, the same ratio):

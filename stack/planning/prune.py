@@ -5,7 +5,7 @@ the anchor sees with the full clearance (``ClearanceChecker.segment_valid``) bec
 anchor. The result keeps the raw path's first and last vertices, every segment of it keeps the
 clearance the raw path had, and it is never longer than the raw path (triangle inequality).
 Chosen over OMPL's ``PathSimplifier``, measured on the 46 raw paths of the bench drive
-(``stack/runtime/bench/planning.py``, same clearance validator): this prune 0.42 / 0.87 ms
+(``stack/runtime/tools/bench/planning.py``, same clearance validator): this prune 0.42 / 0.87 ms
 (p50 / p95), 15.22 m, 2.7 vertices; ``reduceVertices`` 0.45 / 0.81 ms, 15.08 m, 2.9 vertices;
 ``simplifyMax`` 3.2 / 5.5 ms, 14.77 m; ``ropeShortcutPath`` 4.1 / 15.9 ms, 17.6 vertices (raw
 paths: 18.5 m). The simplifier's shortcuts draw on OMPL's global RNG, not our generator; the

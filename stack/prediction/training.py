@@ -180,7 +180,7 @@ def train_model(data_dirs: Sequence[Path], model_id: str, *, prediction: Predict
     if base is not None:
         net, base_info = load_model(base, home, submap)
         # the lineage's training worlds travel with the model, so the held-out check
-        # (stack/runtime/holdout.py) still works where the base is not installed
+        # (stack/runtime/batch/holdout.py) still works where the base is not installed
         lineage = {*base_info.meta.get("data", {}).get("worlds", []),
                    *(base_info.train.get("base") or {}).get("worlds", [])}
         base_meta = {"id": base_info.id, "sha256": base_info.meta.get("sha256"), "worlds": sorted(lineage)}

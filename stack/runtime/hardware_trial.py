@@ -17,9 +17,9 @@ from pathlib import Path
 from stack.core import UNKNOWN, OccupancyGrid
 from stack.core.config import HardwareConfig, StackConfig
 from stack.core.interfaces import MapSource
+from stack.runtime.bridge.mapper_bridge import MapperBridge
 from stack.runtime.hardware import HardwareControls, HardwareLoop, HardwareTrialResult, HardwareTrialSpec
 from stack.runtime.loop import Controls, LiveStatus
-from stack.runtime.mapper_bridge import MapperBridge
 from stack.runtime.predictors import make_predictor
 from stack.runtime.telemetry import TelemetryWriter
 from stack.vehicle.interface import Vehicle

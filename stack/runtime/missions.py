@@ -9,13 +9,15 @@ from __future__ import annotations
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from stack.core import ConfigError
 from stack.core.config import StackConfig, from_mapping, with_overrides
 
-MISSIONS_DIR = Path(__file__).resolve().parents[2] / "missions"
+# The shipped missions are package data of ``stack`` (stack/missions; ./missions links to it in a checkout).
+MISSIONS_DIR = Path(str(resources.files("stack") / "missions"))
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,7 +8,7 @@ import pytest
 
 from stack.core.config import PredictionConfig, PredictionTrainConfig
 from stack.prediction.registry import ModelInfo
-from stack.runtime.collect import CollectSummary, collect
+from stack.runtime.tools.collect import CollectSummary, collect
 
 TINY_WORLD = "straight:0"
 

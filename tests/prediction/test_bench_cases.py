@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from stack.core import UNKNOWN
-from stack.runtime.bench.prediction import CASES
+from stack.runtime.tools.bench.prediction import CASES
 
 
 def test_cases_are_registered_under_the_design_names() -> None:

@@ -14,7 +14,7 @@ from stack.core import OCCUPIED
 from stack.prediction.dataset import WindowDataset
 from stack.prediction.predictor import WindowModel
 from stack.prediction.registry import ModelInfo, load_model, occupied_offset, resolve
-from stack.runtime.collect import CollectSummary
+from stack.runtime.tools.collect import CollectSummary
 
 
 def _copy(info: ModelInfo, home: Path, new_id: str) -> None:

@@ -14,7 +14,7 @@ from stack.core.config import StackConfig
 from stack.prediction.checkpoint import load_checkpoint
 from stack.prediction.dataset import WindowDataset, dataset_hash, read_manifest
 from stack.prediction.registry import ModelInfo
-from stack.runtime.collect import CollectSummary
+from stack.runtime.tools.collect import CollectSummary
 
 
 def test_collect_writes_manifest_and_shards(tiny_data: CollectSummary) -> None:

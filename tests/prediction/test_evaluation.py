@@ -16,7 +16,7 @@ from stack.prediction.evaluation import evaluate
 from stack.prediction.metrics import Confusion, f1_margin, occupied_counts
 from stack.prediction.predictor import WindowModel
 from stack.prediction.registry import ModelInfo, load_model
-from stack.runtime.collect import CollectSummary
+from stack.runtime.tools.collect import CollectSummary
 
 
 def test_occupied_counts_agree_with_the_confusion() -> None:

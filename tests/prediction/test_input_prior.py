@@ -17,7 +17,7 @@ from stack.prediction.encoding import FRE, OCC, UNK, embed_center
 from stack.prediction.registry import load_model
 from stack.prediction.training import encode_inputs, train_model
 from stack.prediction.unet import CANVAS, UNet, fold_batch_norm
-from stack.runtime.collect import CollectSummary
+from stack.runtime.tools.collect import CollectSummary
 
 
 def _window() -> np.ndarray:

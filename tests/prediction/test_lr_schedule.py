@@ -10,7 +10,7 @@ import torch
 from stack.core import ConfigError
 from stack.core.config import PredictionConfig, PredictionTrainConfig
 from stack.prediction.training import learning_rate, train_model
-from stack.runtime.collect import CollectSummary
+from stack.runtime.tools.collect import CollectSummary
 
 
 def test_cosine_falls_from_lr_to_zero_and_constant_stays() -> None:

@@ -15,7 +15,7 @@ from stack.prediction.registry import SHIPPED_ID, ModelInfo, list_models, models
 from stack.runtime.missions import MissionWorld, TrialSpec
 from stack.runtime.outcome import Outcome
 from stack.runtime.predictors import make_predictor
-from stack.runtime.scripted_drive import drive_route
+from stack.runtime.tools.scripted_drive import drive_route
 from stack.runtime.trial import run_trial
 from stack.world.spec import load_world
 

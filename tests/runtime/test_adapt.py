@@ -8,7 +8,7 @@ import pytest
 from stack.cli import main
 from stack.core import ConfigError
 from stack.prediction.registry import resolve
-from stack.runtime.adapt import adapt
+from stack.runtime.tools.adapt import adapt
 
 
 def test_adapt_collects_finetunes_registers_and_scores(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -2,7 +2,7 @@
 
 import pytest
 
-from stack.runtime.bench.sim import CASES
+from stack.runtime.tools.bench.sim import CASES
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -13,7 +13,7 @@ def test_case_runs(name: str) -> None:
 
 
 def test_collision_case_is_the_slow_path_next_to_a_wall() -> None:
-    from stack.runtime.bench.sim import _checker_near_wall
+    from stack.runtime.tools.bench.sim import _checker_near_wall
 
     checker, pose = _checker_near_wall()
     off = checker.footprint.centre_offset_m

@@ -3,7 +3,7 @@
 import csv
 from pathlib import Path
 
-from stack.runtime.experiment import run_experiment
+from stack.runtime.batch.experiment import run_experiment
 from stack.runtime.missions import parse_experiment
 
 SPEC = parse_experiment({
@@ -43,7 +43,7 @@ def test_batch_is_deterministic_whatever_the_worker_count(tmp_path: Path) -> Non
 
 
 def test_speed_sweep_plot_only_for_sweeps(tmp_path: Path) -> None:
-    from stack.runtime.experiment import CellSummary, plot_speed_sweep
+    from stack.runtime.batch.experiment import CellSummary, plot_speed_sweep
 
     def cell(mode: str, v: float, k: int) -> CellSummary:
         return CellSummary(label=f"{mode} @ {v}", prediction=mode, v_max=v, successes=k, n=10, rate=k / 10,

@@ -18,9 +18,9 @@ import pytest
 
 from stack.core import FREE, OCCUPIED, OccupancyGrid, Pose2D
 from stack.core.config import BridgeConfig, HardwareConfig, SafetyConfig, VescConfig
+from stack.runtime.bridge.mapper_bridge import MapperBridge
+from stack.runtime.bridge.replay import EmulatedMapper
 from stack.runtime.hardware_trial import HardwareControls, HardwareTrialResult, HardwareTrialSpec, run_hardware_trial
-from stack.runtime.mapper_bridge import MapperBridge
-from stack.runtime.mapper_replay import EmulatedMapper
 from stack.runtime.outcome import Outcome
 from stack.runtime.telemetry import read_records
 from stack.vehicle.vesc import EmulatorFault, PacketId, VescEmulator, VescVehicle

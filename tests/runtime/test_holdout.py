@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from stack.runtime.holdout import check_holdout, training_worlds, world_key
+from stack.runtime.batch.holdout import check_holdout, training_worlds, world_key
 from stack.runtime.missions import MISSIONS_DIR, load_experiment, parse_experiment
 
 

@@ -7,8 +7,8 @@ import pytest
 from PIL import Image
 
 from stack.cli import main
-from stack.runtime.bench.perception import CASES
-from stack.runtime.perception_figures import BOUNDARY_RGB, REMOVED_RGB
+from stack.runtime.tools.bench.perception import CASES
+from stack.runtime.tools.perception_figures import BOUNDARY_RGB, REMOVED_RGB
 
 
 def test_map_demo_writes_the_pictures(tmp_path: Path) -> None:

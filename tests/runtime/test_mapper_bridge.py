@@ -12,8 +12,8 @@ import pytest
 
 from stack.core import OccupancyGrid, Pose2D
 from stack.core.config import BridgeConfig
-from stack.runtime import mapper_messages as mm
-from stack.runtime.mapper_bridge import MapperBridge, MapperClient
+from stack.runtime.bridge import messages as mm
+from stack.runtime.bridge.mapper_bridge import MapperBridge, MapperClient
 
 
 def grid() -> OccupancyGrid:

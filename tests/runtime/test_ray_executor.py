@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from stack.runtime.experiment import run_experiment
+from stack.runtime.batch.experiment import run_experiment
 from stack.runtime.missions import parse_experiment
 
 ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'prednav[ray]'")

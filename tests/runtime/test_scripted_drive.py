@@ -8,7 +8,7 @@ import pytest
 
 from stack.core import FREE, UNKNOWN, ConfigError, OccupancyGrid
 from stack.core.config import DepthCameraConfig, MapperConfig
-from stack.runtime.scripted_drive import DriveResult, drive_route, pose_along, route_length
+from stack.runtime.tools.scripted_drive import DriveResult, drive_route, pose_along, route_length
 from stack.sim.depth_camera import camera_pose
 
 RES = 0.05

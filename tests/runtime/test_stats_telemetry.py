@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stack.core import OccupancyGrid, Pose2D
-from stack.runtime.stats import wilson_interval
+from stack.runtime.batch.stats import wilson_interval
 from stack.runtime.telemetry import TelemetryWriter, decode_grid, encode_grid, read_records
 
 

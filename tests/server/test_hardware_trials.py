@@ -24,7 +24,7 @@ from server.app import create_app
 from server.settings import Settings
 from stack.core import FREE, OCCUPIED, ConfigError, OccupancyGrid, Pose2D
 from stack.core.errors import VehicleLinkError
-from stack.runtime.mapper_replay import EmulatedMapper
+from stack.runtime.bridge.replay import EmulatedMapper
 from stack.vehicle.vesc import PacketId, VescEmulator
 
 START = Pose2D(1.0, 3.0, 0.0)

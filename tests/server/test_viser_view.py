@@ -13,9 +13,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 from server_helpers import AUTH, TOKEN, make_settings, wait_done, wait_for, wall_and_off_map_points
+from viser_client import ViserClient
 
 from server.app import create_app
-from server.viser_client import ViserClient
 from server.viser_scene import LAYERS
 from stack.world.spec import load_world
 

@@ -26,7 +26,7 @@ from stack.prediction.evaluation import evaluate
 from stack.prediction.predictor import WindowModel
 from stack.prediction.registry import load_model, prednav_home
 from stack.prediction.training import Progress, train_model
-from stack.runtime.collect import collect
+from stack.runtime.tools.collect import collect
 
 
 @dataclass(frozen=True, slots=True)

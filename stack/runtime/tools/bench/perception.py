@@ -23,7 +23,7 @@ _POSES = 40
 
 
 def _along_route() -> tuple[World, list[Pose2D]]:
-    from stack.runtime.scripted_drive import pose_along, route_length
+    from stack.runtime.tools.scripted_drive import pose_along, route_length
     from stack.world.generators import generate
 
     world = generate(*_WORLD)

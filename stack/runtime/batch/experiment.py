@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from stack.runtime.holdout import check_holdout
+from stack.runtime.batch.holdout import check_holdout
+from stack.runtime.batch.stats import wilson_interval
 from stack.runtime.missions import ExperimentSpec, TrialSpec, cell_label
-from stack.runtime.stats import wilson_interval
 
 log = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """Self-supervised dataset collection for map prediction (paper Sec. IV-A-4).
 
 For each world the car drives its reference route at a low speed (scripted, no dynamics:
-stack/runtime/scripted_drive.py) while the depth camera, gradient filter and mapper run. At every
+stack/runtime/tools/scripted_drive.py) while the depth camera, gradient filter and mapper run. At every
 map publication (~3 Hz) the 120 x 120 observed window around the car is recorded. After the
 drive, the 150 x 150 window around each recorded pose is cut from the car's own final map: the
 "expanded ground truth map after the environment has been explored" of the paper, not the
@@ -21,7 +21,7 @@ import numpy as np
 from stack.core.config import StackConfig
 from stack.core.window import input_window, output_window
 from stack.prediction.dataset import write_manifest, write_shard
-from stack.runtime.scripted_drive import drive_route
+from stack.runtime.tools.scripted_drive import drive_route
 from stack.world.spec import load_world, parse_spec
 
 log = logging.getLogger(__name__)

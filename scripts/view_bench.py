@@ -1,8 +1,8 @@
-"""Real-time factor of the loop with and without the 3D view: ``python -m server.view_bench``.
+"""Real-time factor of the loop with and without the 3D view: ``python scripts/view_bench.py``.
 
 The same trials (world, seed, prediction, v_max) run as fast as the CPU allows (pace 0) through
 the full server twice: once with no view (the worker sends only status and maps), once with the
-viser view and one websocket client attached (tests' protocol client, server/viser_client.py),
+viser view and one websocket client attached (the tests' protocol client, tests/server/viser_client.py),
 so the worker also sends ``scene``/``view`` events and the view decodes, draws and streams every
 layer. The real-time factor of a trial is simulated time / wall time of its loop (its metrics'
 ``realtime_factor``).
@@ -57,7 +57,8 @@ def run_mode(view: bool, trials: list[dict[str, Any]]) -> list[dict[str, float]]
         _wait(lambda: client.get("/api/health").json()["worker"]["ready"], 120)
         probe = None
         if view:
-            from server.viser_client import ViserClient
+            sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "server"))
+            from viser_client import ViserClient  # the tests' viser protocol client
 
             probe = ViserClient(app.state.viewer.port)
         try:

@@ -8,7 +8,6 @@ Create Date: 2026-12-13 16:31:59.564473
 from collections.abc import Sequence
 
 import sqlalchemy as sa
-
 from alembic import op
 
 revision: str = '0001'

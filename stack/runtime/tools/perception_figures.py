@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stack.core import UNKNOWN, OccupancyGrid, Pose2D
-from stack.runtime.scripted_drive import FramePair
+from stack.runtime.tools.scripted_drive import FramePair
 from stack.world.render import render, to_pixels
 
 Colour = tuple[int, int, int]

@@ -23,7 +23,7 @@ from stack.core import OccupancyGrid, OdometryReading, Pose2D
 from stack.core.config import BridgeConfig
 from stack.core.errors import VehicleLinkError
 from stack.core.interfaces import StampedMap
-from stack.runtime import mapper_messages as mm
+from stack.runtime.bridge import messages as mm
 
 log = logging.getLogger(__name__)
 

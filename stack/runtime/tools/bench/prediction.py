@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from stack.runtime.scripted_drive import MapSnapshot
+    from stack.runtime.tools.scripted_drive import MapSnapshot
 
 _WORLD = "office:1"
 _WINDOWS = 24
@@ -28,7 +28,7 @@ _WINDOWS = 24
 
 @functools.lru_cache(maxsize=1)
 def _snapshots() -> tuple[MapSnapshot, ...]:
-    from stack.runtime.scripted_drive import drive_route
+    from stack.runtime.tools.scripted_drive import drive_route
     from stack.world.spec import load_world
 
     world = load_world(_WORLD)

@@ -16,7 +16,7 @@ from collections.abc import Iterable, Sequence
 
 from stack.core import OccupancyGrid, Pose2D
 from stack.core.config import VescConfig
-from stack.runtime.mapper_bridge import MapperClient
+from stack.runtime.bridge.mapper_bridge import MapperClient
 from stack.vehicle.vesc.driver import erpm_to_speed, servo_to_steering
 from stack.vehicle.vesc.emulator import VescEmulator
 

@@ -1,6 +1,6 @@
 """Status load benchmark: GET /api/status latency under concurrent clients while a trial runs.
 
-    python -m server.loadtest [--clients 20] [--requests 200] [--json FILE]
+    python scripts/loadtest.py [--clients 20] [--requests 200] [--json FILE]
 
 Starts its own ``prednav serve`` on a free loopback port with a temporary data dir (or uses
 ``--url`` and ``--token`` of a running server), starts a real-time trial, waits until it runs,
@@ -104,7 +104,7 @@ def run(url: str, token: str, clients: int, requests: int, world: str, kind: str
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m server.loadtest", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python scripts/loadtest.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--url", help="a running server (default: start one)")
     p.add_argument("--token", default=os.environ.get("PREDNAV_TOKEN", TOKEN))
     p.add_argument("--clients", type=int, default=20)

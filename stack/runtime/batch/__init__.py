@@ -1,0 +1,1 @@
+"""Experiment batches: running cells of trials, their statistics, and the held-out check."""

@@ -1,0 +1,1 @@
+"""Tooling around the loop: benchmarks, figures, dataset collection, fine-tuning, scripted drives."""
