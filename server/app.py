@@ -23,7 +23,19 @@ from server import db
 from server.hub import Hub
 from server.limits import BodyLimit
 from server.registry import available_models
-from server.routes import console, control, experiments, health, missions, models, status, stream, trials, worlds
+from server.routes import (
+    console,
+    control,
+    experiments,
+    health,
+    missions,
+    models,
+    status,
+    stream,
+    trials,
+    vocabulary,
+    worlds,
+)
 from server.routes import hardware as hardware_routes
 from server.routes import viewer as viewer_routes
 from server.settings import Settings, resolve_token
@@ -72,7 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     sessions = db.session_factory(engine)
     db.mark_interrupted(sessions)
     with sessions() as s:
-        models.sync_models(s, available_models())
+        models.sync_models(s, available_models(settings.home))
     hub = Hub()
     supervisor = Supervisor(settings, sessions, hub)
     view = None
@@ -125,7 +137,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse({"detail": str(exc)}, status_code=422)
 
     for module in (health, status, trials, control, experiments, missions, models, stream, worlds, console,
-                   hardware_routes, viewer_routes):
+                   hardware_routes, viewer_routes, vocabulary):
         app.include_router(module.router, prefix="/api")
 
     has_console = (WEBUI_DIR / "index.html").is_file()

@@ -9,11 +9,13 @@ from __future__ import annotations
 import logging
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import Engine, create_engine, event, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.tables import Trial, TrialState, utcnow
+from stack.runtime.outcome import Outcome
 
 log = logging.getLogger(__name__)
 
@@ -31,7 +33,7 @@ def make_engine(url: str) -> Engine:
     engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": BUSY_TIMEOUT_MS / 1e3})
 
     @event.listens_for(engine, "connect")
-    def _pragmas(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
+    def _pragmas(dbapi_conn: Any, _record: Any) -> None:
         cur = dbapi_conn.cursor()
         cur.execute("PRAGMA journal_mode=WAL")
         cur.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
@@ -69,9 +71,9 @@ def mark_interrupted(sessions: sessionmaker[Session]) -> int:
     with sessions.begin() as s:
         res = s.execute(
             update(Trial).where(Trial.state == TrialState.RUNNING.value)
-            .values(state=TrialState.DONE.value, outcome="interrupted", finished_at=utcnow(),
+            .values(state=TrialState.DONE.value, outcome=Outcome.INTERRUPTED.value, finished_at=utcnow(),
                     message="the server stopped while this trial ran; its log up to then is kept"))
-        n = res.rowcount or 0
+        n = getattr(res, "rowcount", 0) or 0  # a CursorResult for an UPDATE (typed as Result)
     if n:
         log.warning("marked %d trial(s) interrupted (left running by a previous server)", n)
     return n

@@ -21,7 +21,7 @@ import dataclasses
 import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 from stack.core import ConfigError
 from stack.core.config import HardwareConfig, from_mapping
@@ -29,7 +29,7 @@ from stack.core.config import HardwareConfig, from_mapping
 if TYPE_CHECKING:
     from server.schemas import TrialCreate
     from server.settings import Settings
-    from stack.runtime.hardware import HardwareTrialSpec
+    from stack.runtime.hardware_trial import HardwareTrialSpec
     from stack.runtime.loop import Controls, LiveStatus
 
 log = logging.getLogger(__name__)
@@ -40,6 +40,15 @@ NOT_CONFIGURED = ("no VESC configured: set PREDNAV_VESC_PORT (the VESC's serial 
                   "`prednav serve --vesc-port DEV [--hardware-config FILE]`; until then it drives the "
                   "simulator only (vehicle 'sim')")
 SIM_ONLY_FIELDS = ("mission", "world", "start", "latency")
+
+
+class _SpecOverrides(TypedDict, total=False):
+    """The HardwareTrialSpec fields a request may leave to the spec's defaults."""
+
+    v_max: float
+    prediction: str
+    seed: int
+    timeout_s: float
 
 
 def server_hardware(settings: Settings) -> HardwareConfig:
@@ -76,7 +85,7 @@ def build_hardware_trial(body: TrialCreate, settings: Settings) -> tuple[Hardwar
     """The spec a vesc request asks for and the trial's stored config; ConfigError says why not."""
     from server.registry import prediction_modes
     from server.specs import check_prediction, check_v_max
-    from stack.runtime.hardware import HardwareTrialSpec
+    from stack.runtime.hardware_trial import HardwareTrialSpec
 
     hw = server_hardware(settings)
     given = [name for name in SIM_ONLY_FIELDS if getattr(body, name) is not None]
@@ -90,17 +99,24 @@ def build_hardware_trial(body: TrialCreate, settings: Settings) -> tuple[Hardwar
     if not _port_present(hw.vesc.port):
         raise ConfigError(f"the VESC port {hw.vesc.port} does not exist: is the car connected? "
                           "(PREDNAV_VESC_PORT / [vesc].port)")
-    fields = {k: v for k, v in (("v_max", body.v_max), ("prediction", body.prediction), ("seed", body.seed),
-                                ("timeout_s", body.timeout_s)) if v is not None}
+    fields: _SpecOverrides = {}
+    if body.v_max is not None:
+        fields["v_max"] = body.v_max
+    if body.prediction is not None:
+        fields["prediction"] = body.prediction
+    if body.seed is not None:
+        fields["seed"] = body.seed
+    if body.timeout_s is not None:
+        fields["timeout_s"] = body.timeout_s
     spec = HardwareTrialSpec(goal_xy=(float(body.goal[0]), float(body.goal[1])), name=body.name, **fields)
     check_v_max(spec.v_max, settings.v_max_ceiling)
-    check_prediction(spec.prediction, prediction_modes())
+    check_prediction(spec.prediction, prediction_modes(settings.home))
     return spec, {**dataclasses.asdict(spec), "hardware": dataclasses.asdict(hw)}
 
 
 def hardware_from_dict(config: dict[str, Any]) -> tuple[HardwareTrialSpec, HardwareConfig]:
     """Inverse of the stored config of ``build_hardware_trial`` (lists from JSON become tuples)."""
-    from stack.runtime.hardware import HardwareTrialSpec
+    from stack.runtime.hardware_trial import HardwareTrialSpec
 
     rest = {k: v for k, v in config.items() if k != "hardware"}
     rest["goal_xy"] = tuple(float(v) for v in rest["goal_xy"])
@@ -108,15 +124,17 @@ def hardware_from_dict(config: dict[str, Any]) -> tuple[HardwareTrialSpec, Hardw
 
 
 def run_vesc_job(config: dict[str, Any], log_path: str | None, controls: Controls,
-                 observer: Callable[[LiveStatus], None]) -> dict[str, Any]:
-    """Run one hardware trial in the worker (wall clock); its summary (``outcome`` None: the operator's call)."""
+                 observer: Callable[[LiveStatus], None], *, home: Path) -> dict[str, Any]:
+    """Run one hardware trial in the worker (wall clock); its summary (``outcome`` None: the operator's call).
+
+    ``home`` is the server's data dir, whose models a learned prediction mode names."""
     from stack.runtime.hardware_trial import run_hardware_trial
 
     spec, hw = hardware_from_dict(config)
     log.info("hardware trial: VESC %s, mapper bridge %s:%d, goal %s", hw.vesc.port, hw.bridge.host,
              hw.bridge.port, spec.goal_xy)
     result = run_hardware_trial(spec, hardware=hw, log_path=Path(log_path) if log_path else None,
-                                controls=controls, observer=observer)
+                                controls=controls, observer=observer, home=home)
     summary = result.summary()
     if summary["outcome"] is None:
         summary["message"] = f"{result.message}; awaiting the operator's outcome"

@@ -1,76 +1,55 @@
-"""The predictors a trial may use: the runtime's built-in modes plus the prediction registry's models.
+"""The predictors a trial may name, for the server: ``stack.runtime.predictors.available_predictors``
+of the server's data dir (``Settings.home``), in the shape the models table stores.
 
-``stack.prediction`` may provide a registry (``stack.prediction.registry.list_models()``,
-yielding objects or mappings with at least an ``id`` or ``name``); while it does not, the
-server offers the built-in modes only (none, oracle, known-map).
+Typed through ``stack.runtime`` (the server talks to the stack through runtime and core only);
+the data dir is passed in by every caller, never read from the environment here.
 """
 
 from __future__ import annotations
 
-import importlib
 import logging
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
 
-from stack.runtime.predictors import BUILTIN_MODES
+from stack.core import PrednavError
+from stack.runtime.predictors import BUILTIN_DESCRIPTIONS, BUILTIN_MODES, PredictorEntry, available_predictors
 
 log = logging.getLogger(__name__)
 
-BUILTIN_DESCRIPTIONS = {
-    "none": "no prediction: the planner sees the observed map only",
-    "oracle": "unknown cells in the 7.5 m output window take the ground truth (upper bound; an ablation)",
-    "known-map": "the planner sees the whole ground truth (planner/controller tests)",
-}
+__all__ = ["BUILTIN_DESCRIPTIONS", "ModelInfo", "available_models", "prediction_modes"]
 
 
 @dataclass(frozen=True, slots=True)
 class ModelInfo:
+    """One row of ``GET /api/models`` and of the models table."""
+
     id: str
-    kind: str  # "builtin" or "learned"
+    kind: Literal["builtin", "learned"]
     description: str = ""
-    path: str | None = None
-    info: dict[str, Any] = field(default_factory=dict)
+    path: str | None = None  # a learned model's checkpoint
+    info: dict[str, Any] = field(default_factory=dict)  # registry summary (width, loss, data hash, eval)
+
+    @classmethod
+    def of(cls, entry: PredictorEntry) -> ModelInfo:
+        return cls(entry.id, entry.kind, entry.description, str(entry.path) if entry.path is not None else None,
+                   dict(entry.info))
 
 
-def _field(entry: Any, *names: str) -> Any:
-    for n in names:
-        if isinstance(entry, dict) and n in entry:
-            return entry[n]
-        if hasattr(entry, n):
-            return getattr(entry, n)
-    return None
+def available_models(home: Path) -> list[ModelInfo]:
+    """The built-in modes, then the shipped model and the models of data dir ``home``.
 
-
-def learned_models() -> list[ModelInfo]:
-    """The prediction registry's models, or [] when there is no registry (yet)."""
+    A registry that cannot be read (e.g. an unreadable models folder) must not take the API down:
+    it is logged and the built-in modes are offered alone.
+    """
     try:
-        registry = importlib.import_module("stack.prediction.registry")
-    except ImportError:
-        return []
-    lister = getattr(registry, "list_models", None)
-    if lister is None:
-        return []
-    out = []
-    try:
-        entries = list(lister())
-    except Exception:  # a broken registry must not take the API down
-        log.exception("stack.prediction.registry.list_models() failed; offering built-in modes only")
-        return []
-    for e in entries:
-        ident = _field(e, "id", "name")
-        if not ident:
-            continue
-        path = _field(e, "path")
-        out.append(ModelInfo(str(ident), "learned", str(_field(e, "description") or ""),
-                             str(path) if path is not None else None))
-    return out
+        entries = available_predictors(home)
+    except (PrednavError, OSError):
+        log.exception("the model registry of %s cannot be read; offering built-in modes only", home)
+        entries = [PredictorEntry(m, "builtin", BUILTIN_DESCRIPTIONS[m]) for m in BUILTIN_MODES]
+    return [ModelInfo.of(e) for e in entries]
 
 
-def available_models() -> list[ModelInfo]:
-    builtin = [ModelInfo(m, "builtin", BUILTIN_DESCRIPTIONS.get(m, "")) for m in BUILTIN_MODES]
-    names = set(BUILTIN_MODES)
-    return builtin + [m for m in learned_models() if m.id not in names]
-
-
-def prediction_modes() -> list[str]:
-    return [m.id for m in available_models()]
+def prediction_modes(home: Path) -> list[str]:
+    """The ids a trial's ``prediction`` may name on a server with data dir ``home``."""
+    return [m.id for m in available_models(home)]

@@ -11,9 +11,15 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
+from server.tables import ExperimentState, TrialState
+from stack.runtime.outcome import Outcome
+
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.@:-]*$")]
-OutcomeName = Literal["success", "collision", "timeout", "planner_failure", "aborted", "error", "interrupted"]
+# The outcome vocabulary is the runtime's enum (``interrupted`` included: only the server sets it);
+# OpenAPI shows it as the ``Outcome`` enum, and GET /api/vocabulary serves it to the console.
+OutcomeName = Outcome
+LatencyMode = Literal["measured", "budget"]  # TrialSpec.latency / LoopConfig.latency
 Utc = Annotated[datetime, AfterValidator(lambda d: d.replace(tzinfo=UTC) if d.tzinfo is None else d)]
 
 
@@ -83,7 +89,7 @@ class TrialCreate(Strict):
     prediction: Name | None = Field(None, description="none | oracle | known-map | a model id (GET /api/models)")
     seed: int | None = Field(None, ge=0, le=2**31 - 1)
     timeout_s: Finite | None = Field(None, gt=0, le=3600, description="simulated time limit [s]")
-    latency: Literal["measured", "budget"] | None = None
+    latency: LatencyMode | None = None
     vehicle: Literal["sim", "vesc"] = Field("sim", description="'vesc': the real car (a goal, no mission/world; "
                                             "see GET /api/hardware)")
     realtime: bool = Field(True, description="run in real time (pace 1.0) so an operator can watch; "
@@ -101,7 +107,7 @@ class TrialCreate(Strict):
 
 class TrialPublic(BaseModel):
     id: int
-    state: Literal["queued", "running", "done"]
+    state: TrialState
     name: str
     vehicle: str
     mission: str | None
@@ -111,9 +117,9 @@ class TrialPublic(BaseModel):
     model: str | None
     seed: int
     realtime: bool
-    outcome: str | None = Field(description="the operator's outcome when recorded, else the automatic one")
-    automatic_outcome: str | None
-    operator_outcome: str | None
+    outcome: Outcome | None = Field(description="the operator's outcome when recorded, else the automatic one")
+    automatic_outcome: Outcome | None
+    operator_outcome: Outcome | None
     notes: str
     message: str
     metrics: dict[str, Any] | None
@@ -140,7 +146,7 @@ class TrialPage(BaseModel):
 class OutcomeUpdate(Strict):
     """An operator's judgement of a finished trial (null outcome clears the override)."""
 
-    outcome: OutcomeName | None
+    outcome: Outcome | None
     notes: str | None = Field(None, max_length=10_000, description="replaces the notes when given")
 
 
@@ -188,7 +194,7 @@ class CellIn(Strict):
     prediction: Name = "none"
     v_max: Finite = Field(3.0, gt=0)
     label: str = Field("", max_length=200)
-    latency: Literal["measured", "budget"] = "measured"
+    latency: LatencyMode = "measured"
 
 
 class ExperimentCreate(Strict):
@@ -232,7 +238,7 @@ class ExperimentPublic(BaseModel):
     id: int
     name: str
     source: str
-    state: Literal["queued", "running", "done", "aborted"]
+    state: ExperimentState
     n_trials: int
     progress: dict[str, int] = Field(description="trials per state: queued, running, done")
     cells: list[CellSummaryOut] = Field(description="Table-I-style summary over the finished trials")

@@ -25,7 +25,9 @@ ENV_PREFIX = "PREDNAV_"
 class Settings:
     """Everything ``create_app`` needs; paths are resolved, limits validated."""
 
-    home: Path = Path("prednav-data")  # data dir: SQLite file, logs, models (PREDNAV_HOME)
+    # The data dir (PREDNAV_HOME / --home): SQLite file, logs, token, models, datasets. The one source
+    # of it for the server: create_app, the model listing and the worker process all get this value.
+    home: Path = Path("prednav-data")
     token: str | None = None  # bearer token of mutating calls (PREDNAV_TOKEN); None: read/generate home/token
     host: str = "127.0.0.1"  # PREDNAV_HOST
     port: int = 8000  # PREDNAV_PORT

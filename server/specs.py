@@ -1,7 +1,8 @@
 """Requests -> runtime specs, with the names they use kept inside their folders.
 
-A request names a mission or experiment *file* in the missions folder, or a world as
-``GENERATOR:SEED`` / a shipped map name (``NAME`` or ``NAME@SEED``): never a path, so nothing a
+A request names a mission or experiment *file* in the missions folder, or a world in the stack's
+one world-spec grammar (``stack.world.spec``, through ``stack.runtime.worlds``) parsed with
+``paths=False``: ``GENERATOR:SEED`` or a shipped map ``NAME[@SEED]``, never a path, so nothing a
 client sends can make the server read a file outside those folders. Mission files themselves are
 trusted (they live in the repository) and may reference maps by relative path.
 """
@@ -22,10 +23,9 @@ from stack.runtime.missions import (
     load_mission,
     parse_experiment,
 )
+from stack.runtime.worlds import parse_spec, world_entry
 
 FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")
-WORLD_NAME = re.compile(r"^[A-Za-z0-9_]{1,100}$")
-WORLD_SPEC = re.compile(r"^(?P<name>[A-Za-z0-9_]{1,100})(?:(?P<sep>[:@])(?P<seed>\d{1,9}))?$")
 
 
 # ---------------------------------------------------------------- specs <-> plain mappings
@@ -101,32 +101,16 @@ def load_named_experiment(missions_dir: Path, name: str, trials: int | None) -> 
     return load_experiment(path, trials)
 
 
-def parse_world(text: str, start: tuple[float, ...] | None, goal: tuple[float, ...] | None) -> MissionWorld:
-    """``GENERATOR:SEED``, ``MAP`` or ``MAP@SEED`` (a shipped map) -> MissionWorld."""
-    from stack.runtime.worlds import GENERATORS, shipped_maps
-
-    m = WORLD_SPEC.match(text)
-    if m is None:
-        raise ConfigError(f"world {text!r}: expected GENERATOR:SEED (generators: {', '.join(GENERATORS)}) "
-                          f"or a shipped map name, optionally @SEED; paths are not accepted")
-    name, sep, seed = m.group("name"), m.group("sep"), int(m.group("seed") or 0)
-    if sep == ":" or (sep is None and name in GENERATORS):
-        if name not in GENERATORS:
-            raise UnknownNameError("world generator", name, GENERATORS)
-        return MissionWorld(generator=name, seed=seed, start=start, goal=goal)
-    if name not in shipped_maps():
-        raise UnknownNameError("world", name, [*GENERATORS, *shipped_maps()])
-    return MissionWorld(map=name, seed=seed, start=start, goal=goal)
+def parse_world(text: str, start: tuple[float, ...] | None = None,
+                goal: tuple[float, ...] | None = None) -> MissionWorld:
+    """A request's world spec (``GENERATOR:SEED``, ``MAP`` or ``MAP@SEED``, a shipped map) -> MissionWorld."""
+    return MissionWorld.of(parse_spec(text, paths=False), start, goal)
 
 
 def check_world_names(spec: ExperimentSpec) -> None:
-    """Every world of a requested experiment is a generator family or a shipped map name."""
-    from stack.runtime.worlds import GENERATORS, shipped_maps
-
-    valid = [*GENERATORS, *shipped_maps()]
+    """Every world of a requested experiment is a generator family or a shipped map name (no path)."""
     for w in spec.worlds:
-        if not WORLD_NAME.match(w) or w not in valid:
-            raise UnknownNameError("world", w, valid)
+        world_entry(w, spec.world_seed_offset, paths=False)
 
 
 def check_prediction(mode: str, available: list[str]) -> None:

@@ -6,10 +6,16 @@ starts the next queued trial (interactive trials before batch ones, then by id).
 process dies, its trial is marked ``error`` (its log so far is kept), and a fresh worker is
 started; the API never waits on a trial. E-stop is latched here: while it is engaged nothing new
 starts, and the running trial brakes at its next 50 Hz tick.
+
+The worker speaks ``server.messages``: a request that wants an answer gets a fresh id (``seq``)
+and a ``concurrent.futures.Future`` in ``PendingReplies``; the reply naming that id resolves it,
+and a request whose wait times out takes its future with it, so a late reply finds no one
+(logged). An event of a type this side does not know is logged as an error.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import multiprocessing as mp
@@ -17,6 +23,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,8 +31,30 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.hub import Hub
+from server.messages import (
+    Ack,
+    Acked,
+    Clear,
+    ErrorReply,
+    Estop,
+    EstopAck,
+    Failed,
+    Finished,
+    Maps,
+    Ready,
+    Reply,
+    Scene,
+    Start,
+    Started,
+    Status,
+    Stop,
+    TrialCommand,
+    View,
+    ViewEvent,
+)
 from server.settings import Settings
 from server.tables import Experiment, ExperimentState, Trial, TrialState, utcnow
+from stack.runtime.outcome import Outcome
 
 log = logging.getLogger(__name__)
 
@@ -45,6 +74,51 @@ class Running:
     experiment_id: int | None
 
 
+class PendingReplies:
+    """The requests waiting for their reply: one Future per request id, gone once answered or given up."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._ids = itertools.count(1)
+        self._futures: dict[int, Future[Reply]] = {}
+
+    def open(self) -> tuple[int, Future[Reply]]:
+        """A fresh request id and the future its reply will resolve."""
+        fut: Future[Reply] = Future()
+        with self._lock:
+            seq = next(self._ids)
+            self._futures[seq] = fut
+        return seq, fut
+
+    def close(self, seq: int) -> None:
+        """The request is answered or its wait is over: a later reply to it finds no one."""
+        with self._lock:
+            self._futures.pop(seq, None)
+
+    def resolve(self, reply: Reply) -> list[int]:
+        """Resolve every request the reply names; the ids no one waits for (timed out, or never sent)."""
+        unknown = []
+        for seq in reply.seqs:
+            with self._lock:
+                fut = self._futures.pop(seq, None)
+            if fut is None:
+                unknown.append(seq)
+            else:  # popped under the lock: neither close nor cancel_all can reach it now
+                fut.set_result(reply)
+        return unknown
+
+    def cancel_all(self) -> None:
+        """The worker died: every wait ends now, unanswered."""
+        with self._lock:
+            futures, self._futures = list(self._futures.values()), {}
+        for fut in futures:
+            fut.cancel()
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._futures)
+
+
 class Supervisor:
     """Owns the worker process and the run state; every method is safe from any thread."""
 
@@ -54,8 +128,7 @@ class Supervisor:
         self.hub = hub
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
-        self._seq = itertools.count(1)
-        self._waiters: dict[int, list[Any]] = {}  # seq -> [Event, ack message]
+        self.replies = PendingReplies()
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
@@ -73,9 +146,9 @@ class Supervisor:
         self.restarts = 0
         self._version = 0  # bumped on every change of what status() shows
         self._status_cache: tuple[int, bytes] = (-1, b"")
-        # The 3D view (server.viser_view) sets this: the worker then sends "scene"/"view" events,
+        # The 3D view (server.viser_view) sets this: the worker then sends Scene / View events,
         # which go to it alone (not to the stream); called on this thread, it must not block.
-        self.view_sink: Callable[[dict[str, Any]], None] | None = None
+        self.view_sink: Callable[[ViewEvent], None] | None = None
 
     # ------------------------------------------------------------------ life cycle
 
@@ -87,7 +160,7 @@ class Supervisor:
     def stop(self, timeout_s: float = 3.0) -> None:
         """Stop the worker (its trial is aborted and recorded if it ends in time), then the thread."""
         if self._proc is not None and self._proc.is_alive():
-            self._commands.put({"op": "stop"})
+            self._commands.put(Stop())
             self._proc.join(timeout_s)
             if self._proc.is_alive():
                 log.warning("worker did not stop in %.0f s; terminating it", timeout_s)
@@ -104,7 +177,7 @@ class Supervisor:
         self._ready = False
         self._proc = self._ctx.Process(target=worker_main, args=(self._commands, self._events,
                                                                  logging.getLogger().getEffectiveLevel()),
-                                       name="prednav-worker", daemon=True)
+                                       kwargs={"home": self.settings.home}, name="prednav-worker", daemon=True)
         self._proc.start()
         self.worker_pid = self._proc.pid
         self._changed()
@@ -166,38 +239,38 @@ class Supervisor:
         if cur is None or not self._ready:
             return {"engaged": True, "trial_id": None, "acknowledged": False, "braking": False}
         sent = time.time()
-        ack = self._send({"op": "estop"}, self.settings.estop_ack_timeout_s)
-        if ack is None:
+        ack = self.request(Estop(), self.settings.estop_ack_timeout_s)
+        if not isinstance(ack, EstopAck):  # None (no answer in time) or an ErrorReply (logged)
             log.warning("e-stop not acknowledged within %.2f s (the trial may still be setting up); "
                         "it stays latched", self.settings.estop_ack_timeout_s)
             return {"engaged": True, "trial_id": cur.trial_id, "acknowledged": False, "braking": False}
-        return {"engaged": True, "trial_id": ack.get("trial_id"), "acknowledged": True,
-                "braking": bool(ack.get("braking")), "t_s": ack.get("t_s"), "speed_mps": ack.get("speed_mps"),
-                "latency_ms": round((ack["wall"] - sent) * 1e3, 3)}
+        return {"engaged": True, "trial_id": ack.trial_id, "acknowledged": True, "braking": ack.braking,
+                "t_s": ack.t_s, "speed_mps": ack.speed_mps, "latency_ms": round((ack.wall - sent) * 1e3, 3)}
 
     def clear_estop(self) -> None:
         self._estop = False
         self._changed()
         if self._current is not None and self._ready:
-            self._send({"op": "clear"}, 1.0)
+            self.request(Clear(), 1.0)
         self.hub.publish({"type": "estop", "engaged": False})
         self.wake()
 
-    def command(self, op: str, trial_id: int, **fields: Any) -> bool:
-        """abort / v_max / goal / end (hardware) for the running trial; True when the worker applied it."""
-        ack = self._send({"op": op, "trial_id": trial_id, **fields}, 1.0)
-        return bool(ack and ack.get("applied"))
+    def command(self, cmd: TrialCommand) -> bool:
+        """Abort / SetVMax / SetGoal / End (hardware) for the running trial; True when the worker applied it."""
+        ack = self.request(cmd, 1.0)
+        return isinstance(ack, Ack) and ack.applied
 
-    def _send(self, cmd: dict[str, Any], timeout_s: float) -> dict[str, Any] | None:
-        seq = next(self._seq)
-        waiter: list[Any] = [threading.Event(), None]
-        self._waiters[seq] = waiter
+    def request(self, msg: Acked, timeout_s: float) -> Reply | None:
+        """Send ``msg`` under a fresh request id and wait for its reply; None when none came in time
+        (or the worker died), and then nothing is left waiting for it."""
+        seq, fut = self.replies.open()
         try:
-            self._commands.put({**cmd, "seq": seq})
-            waiter[0].wait(timeout_s)
-            return waiter[1]
+            self._commands.put(dataclasses.replace(msg, seq=seq))
+            return fut.result(timeout_s)
+        except (TimeoutError, CancelledError):
+            return None
         finally:
-            self._waiters.pop(seq, None)
+            self.replies.close(seq)
 
     # ------------------------------------------------------------------ the supervisor thread
 
@@ -223,47 +296,50 @@ class Supervisor:
                 log.exception("supervisor loop error")
                 time.sleep(POLL_S)
 
-    def _handle(self, msg: dict[str, Any]) -> None:
-        ev = msg.get("ev")
-        if ev == "ready":
-            self._ready, self._fails = True, 0
-            self.worker_pid = msg["pid"]
-            self._changed()
-            self._wake.set()
-        elif ev == "status":
-            cur = self._current
-            if cur is None or msg["trial_id"] != cur.trial_id:
-                return
-            live = {k: v for k, v in msg.items() if k not in ("ev", "trial_id", "wall")}
-            live["updated_at"] = msg["wall"]
-            with self._lock:
-                self._live = live
-            self._changed()
-            self.hub.publish({"type": "status", "trial_id": cur.trial_id, **live})
-        elif ev == "maps":
-            self._maps = {k: v for k, v in msg.items() if k != "ev"}
-            self.hub.publish({"type": "maps", **self._maps})
-        elif ev in ("scene", "view"):
-            sink = self.view_sink
-            if sink is not None:
-                sink(msg)
-        elif ev == "ack":
-            for seq in msg.get("seqs", ()):
-                waiter = self._waiters.get(seq)
-                if waiter is not None:
-                    waiter[1] = msg
-                    waiter[0].set()
-            if msg.get("op") == "estop" and msg.get("braking"):
-                self.hub.publish({"type": "estop_ack", "trial_id": msg.get("trial_id"), "t_s": msg.get("t_s")})
-        elif ev == "started":
-            self.hub.publish({"type": "trial", "trial_id": msg["trial_id"], "state": TrialState.RUNNING.value})
-        elif ev == "finished":
-            s = msg["summary"]
-            outcome = s["outcome"]  # None: a hardware trial awaiting the operator's outcome (server/hardware.py)
-            self._finish(msg["trial_id"], None if outcome is None else str(outcome), str(s.get("message") or ""),
-                         {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model"))
-        elif ev == "failed":
-            self._finish(msg["trial_id"], "error", msg["message"], None, None)
+    def _handle(self, msg: object) -> None:
+        match msg:
+            case Ready(pid=pid):
+                self._ready, self._fails = True, 0
+                self.worker_pid = pid
+                self._changed()
+                self._wake.set()
+            case Status():
+                cur = self._current
+                if cur is None or msg.trial_id != cur.trial_id:
+                    return
+                live = msg.live()
+                with self._lock:
+                    self._live = live
+                self._changed()
+                self.hub.publish({"type": "status", "trial_id": cur.trial_id, **live})
+            case Maps():
+                self._maps = msg.as_dict()
+                self.hub.publish({"type": "maps", **self._maps})
+            case Scene() | View():
+                sink = self.view_sink
+                if sink is not None:
+                    sink(msg)
+            case Ack() | EstopAck() | ErrorReply():
+                self._reply(msg)
+            case Started(trial_id=trial_id):
+                self.hub.publish({"type": "trial", "trial_id": trial_id, "state": TrialState.RUNNING.value})
+            case Finished(trial_id=trial_id, summary=s):
+                outcome = s["outcome"]  # None: a hardware trial awaiting the operator's outcome (server/hardware.py)
+                self._finish(trial_id, None if outcome is None else str(outcome), str(s.get("message") or ""),
+                             {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model"))
+            case Failed(trial_id=trial_id, message=message):
+                self._finish(trial_id, Outcome.ERROR.value, message, None, None)
+            case _:
+                log.error("unknown message from the worker, dropped: %r", msg)
+
+    def _reply(self, reply: Reply) -> None:
+        for seq in self.replies.resolve(reply):
+            log.warning("%s for request %d, which no one waits for (its wait timed out?)", type(reply).__name__, seq)
+        match reply:
+            case ErrorReply(seqs=seqs, error=error):
+                log.error("the worker refused request %s: %s", list(seqs), error)
+            case EstopAck(braking=True):
+                self.hub.publish({"type": "estop_ack", "trial_id": reply.trial_id, "t_s": reply.t_s})
 
     def _dispatch(self) -> None:
         """Start the next queued trial when idle, not e-stopped and the worker is ready."""
@@ -285,8 +361,8 @@ class Supervisor:
             if t.experiment is not None and t.experiment.state == ExperimentState.QUEUED.value:
                 t.experiment.state = ExperimentState.RUNNING.value
             run = Running(t.id, dict(t.config), t.vehicle, t.prediction, t.pace, t.experiment_id)
-            job = {"op": "start", "trial_id": t.id, "spec": run.spec, "log_path": t.log_path, "pace": t.pace,
-                   "estop": self._estop, "view": self.view_sink is not None, "vehicle": t.vehicle}
+            job = Start(t.id, run.spec, t.log_path, t.pace, estop=self._estop, view=self.view_sink is not None,
+                        vehicle=t.vehicle)
             self._queue_length -= 1
         with self._lock:
             self._current, self._live = run, {}
@@ -325,10 +401,10 @@ class Supervisor:
         log.error("worker process %s died (exit code %s)%s", self.worker_pid, code,
                   f" while running trial {cur.trial_id}" if cur else "")
         if cur is not None:
-            self._finish(cur.trial_id, "error", f"the worker process died (exit code {code}) while running this "
+            self._finish(cur.trial_id, Outcome.ERROR.value,
+                         f"the worker process died (exit code {code}) while running this "
                          "trial; its log up to then is kept", None, None)
-        for waiter in list(self._waiters.values()):
-            waiter[0].set()
+        self.replies.cancel_all()
         self._fails += 1
         self.restarts += 1
         time.sleep(min(self.settings.worker_restart_delay_s * 2 ** (self._fails - 1), MAX_RESTART_DELAY_S))

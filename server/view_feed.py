@@ -4,8 +4,9 @@ Called from the loop's observer (every replan, ~5 Hz of simulated time), so it m
 the car state is a handful of floats; the plan (RRT path, smoothed path, DT trajectory, the
 paper's Fig. 7 layers) goes out only when the loop produced a new cycle, decimated and rounded to
 1 cm; the ground truth goes out once per trial, as the header record the trial already wrote to
-its log (read back, not encoded again). Maps are not sent here: the worker's ``maps`` event
-(PNG, only when they changed, at most 1 Hz) already carries them.
+its log (read back, not encoded again). Maps are not sent here: the worker's ``Maps`` event
+(PNG, only when they changed, at most 1 Hz) already carries them. The messages are
+``server.messages.Scene`` and ``View``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from server.messages import CarView, Outbox, PlanView, Scene, View
 from stack.runtime.loop import LiveStatus
 
 log = logging.getLogger(__name__)
@@ -40,9 +42,9 @@ def polyline(xy: Any, max_points: int = MAX_PATH_POINTS) -> list[list[float]] | 
 
 
 class ViewFeed:
-    """Turns LiveStatus snapshots into ``scene`` (once) and ``view`` (every replan) events."""
+    """Turns LiveStatus snapshots into a Scene (once) and a View (every replan) event."""
 
-    def __init__(self, trial_id: int, events: Any, log_path: str | None) -> None:
+    def __init__(self, trial_id: int, events: Outbox, log_path: str | None) -> None:
         self.trial_id = trial_id
         self.events = events
         self.log_path = Path(log_path) if log_path else None
@@ -53,7 +55,7 @@ class ViewFeed:
         if not self._scene_sent:
             self._scene_sent = True
             self._send_scene()
-        plan = None
+        plan: PlanView | None = None
         if s.cycle is not None and s.cycle is not self._cycle:
             self._cycle = s.cycle
             c = s.cycle
@@ -62,13 +64,11 @@ class ViewFeed:
                     "rrt": polyline(c.plan.rrt.path), "smoothed": polyline(c.plan.path.xy if c.plan.path else None),
                     "trajectory": polyline(traj)}
         p, cmd = s.pose, s.command
-        self.events.put({
-            "ev": "view", "trial_id": self.trial_id, "t_s": round(s.t_s, 3), "wall": time.time(),
-            "car": {"x": round(p.x, 3), "y": round(p.y, 3), "yaw": round(p.yaw, 4), "v": round(s.speed_mps, 3),
-                    "delta": round(s.steer_rad, 4), "cmd_steer": round(cmd.steering_rad, 4),
-                    "cmd_speed": round(cmd.speed_mps, 3), "brake": bool(cmd.brake)},
-            "goal": [round(s.goal_xy[0], 3), round(s.goal_xy[1], 3)], "v_max": round(s.v_max, 3), "plan": plan,
-        })
+        car: CarView = {"x": round(p.x, 3), "y": round(p.y, 3), "yaw": round(p.yaw, 4), "v": round(s.speed_mps, 3),
+                        "delta": round(s.steer_rad, 4), "cmd_steer": round(cmd.steering_rad, 4),
+                        "cmd_speed": round(cmd.speed_mps, 3), "brake": bool(cmd.brake)}
+        self.events.put(View(self.trial_id, round(s.t_s, 3), time.time(), car,
+                             [round(s.goal_xy[0], 3), round(s.goal_xy[1], 3)], round(s.v_max, 3), plan))
 
     def _send_scene(self) -> None:
         """The header record of the trial's log (truth grid, start, goal, route): written before the
@@ -84,5 +84,4 @@ class ViewFeed:
         if header.get("kind") != "header":
             return
         keep = ("world", "start", "goal", "route", "truth", "model")
-        self.events.put({"ev": "scene", "trial_id": self.trial_id,
-                         "header": {k: header[k] for k in keep if k in header}})
+        self.events.put(Scene(self.trial_id, {k: header[k] for k in keep if k in header}))

@@ -1,9 +1,9 @@
 """The live 3D view (viser) of ``prednav serve``: the running trial as in the paper's Fig. 7, click
 to set the goal (token-gated), and replay of any logged trial.
 
-Data flow: the worker sends ``maps`` (PNG grids, only when they changed, <= 1 Hz), ``view`` (car
-state every replan; the plan only when new) and ``scene`` (the log header with the truth, once per
-trial) events; the supervisor hands ``view``/``scene`` to ``on_worker_event`` and the Hub hands
+Data flow: the worker sends ``Maps`` (PNG grids, only when they changed, <= 1 Hz), ``View`` (car
+state every replan; the plan only when new) and ``Scene`` (the log header with the truth, once per
+trial) events (server/messages.py); the supervisor hands View/Scene to ``on_worker_event`` and the Hub hands
 ``status``/``maps``/``trial`` messages to ``on_hub``. Both only enqueue (they run on the supervisor
 thread); the view's own thread coalesces what queued and draws (server/viser_scene.py), so neither
 the loop nor the supervisor waits on rendering or on slow browsers.
@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from server.messages import Scene, SetGoal, View, ViewEvent
 from server.replay import SPEEDS, ReplayLog, ReplayPlayer, load_log
 from server.settings import Settings
 from server.supervisor import Supervisor
@@ -46,7 +47,7 @@ class ViserView:
         self.settings = settings
         self.supervisor = supervisor
         self._token = token
-        self._inbox: queue.Queue[dict[str, Any]] = queue.Queue()
+        self._inbox: queue.Queue[ViewEvent | dict[str, Any]] = queue.Queue()  # worker events, hub messages
         self._stop = threading.Event()
         self._lock = threading.RLock()  # one writer of the scene at a time (view thread, API, GUI)
         self._thread: threading.Thread | None = None
@@ -68,8 +69,8 @@ class ViserView:
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/ground", width=40.0, height=40.0, cell_size=1.0, section_size=5.0,
                                    position=(0.0, 0.0, -0.01), shadow_opacity=0.0)
-        self.scene = TrialScene(self.server.scene)
-        self._build_gui()
+        self.scene = scene = TrialScene(self.server.scene)
+        self._build_gui(scene)
         self.server.on_client_connect(self._client_connected)
         self.server.on_client_disconnect(lambda c: (self._armed.pop(c.client_id, None),
                                                     self._notes.pop(c.client_id, None)))
@@ -102,7 +103,7 @@ class ViserView:
 
     # ------------------------------------------------------------------ inputs (supervisor thread)
 
-    def on_worker_event(self, msg: dict[str, Any]) -> None:
+    def on_worker_event(self, msg: ViewEvent) -> None:
         self._inbox.put_nowait(msg)
 
     def on_hub(self, msg: dict[str, Any]) -> None:
@@ -139,15 +140,19 @@ class ViserView:
         return {"trial_id": trial_id, "truth": None, "maps": None, "plan": None, "trail": [], "car": None,
                 "goal": None, "status": {}, "outcome": None}
 
-    def _absorb(self, msgs: list[dict[str, Any]]) -> None:
+    def _absorb(self, msgs: list[ViewEvent | dict[str, Any]]) -> None:
         """Fold the queued messages into the live state; draw what changed (coalesced)."""
         dirty: set[str] = set()
         live = self._live
         for m in msgs:
-            kind = m.get("ev") or m.get("type")
+            kind: str
+            tid: int | None
+            if isinstance(m, Scene | View):
+                kind, tid = ("scene" if isinstance(m, Scene) else "view"), m.trial_id
+            else:
+                kind, tid = str(m.get("type")), m.get("trial_id")
             self.received[kind] = self.received.get(kind, 0) + 1
-            tid = m.get("trial_id")
-            if kind == "trial":
+            if isinstance(m, dict) and kind == "trial":
                 if m.get("state") == "running" and tid != live["trial_id"]:
                     live = self._live = self._empty_live(tid)
                     dirty.add("all")
@@ -160,26 +165,26 @@ class ViserView:
             if tid != live["trial_id"]:
                 live = self._live = self._empty_live(tid)
                 dirty.add("all")
-            if kind == "scene":
-                live["truth"] = m["header"].get("truth")
-                live["goal"] = m["header"].get("goal")
+            if isinstance(m, Scene):
+                live["truth"] = m.header.get("truth")
+                live["goal"] = m.header.get("goal")
                 dirty |= {"truth", "goal"}
-            elif kind == "maps":
-                live["maps"] = (m.get("observed"), m.get("planning"))
-                dirty.add("maps")
-            elif kind == "view":
-                car = m["car"]
+            elif isinstance(m, View):
+                car = m.car
                 live["car"] = car
                 live["trail"].append((car["x"], car["y"]))
                 del live["trail"][:-TRAIL_MAX]
-                if m.get("plan") is not None:
-                    live["plan"] = m["plan"]
+                if m.plan is not None:
+                    live["plan"] = m.plan
                     dirty.add("plan")
-                if m.get("goal") != live["goal"]:
-                    live["goal"] = m.get("goal")
+                if m.goal != live["goal"]:
+                    live["goal"] = m.goal
                     dirty.add("goal")
-                live["status"]["v_max"] = m.get("v_max")
+                live["status"]["v_max"] = m.v_max
                 dirty |= {"car", "status"}
+            elif kind == "maps":
+                live["maps"] = (m.get("observed"), m.get("planning"))
+                dirty.add("maps")
             elif kind == "status":
                 live["status"].update({k: m.get(k) for k in ("t_s", "speed_mps", "v_max", "distance_to_goal_m",
                                                              "rates")})
@@ -214,14 +219,14 @@ class ViserView:
 
     # ------------------------------------------------------------------ GUI
 
-    def _build_gui(self) -> None:
+    def _build_gui(self, scene: TrialScene) -> None:
         gui = self.server.gui
         with gui.add_folder("Status"):
             self._status_md = gui.add_markdown("waiting for a trial")
         with gui.add_folder("Layers"):
             for name, (label, _, default) in LAYERS.items():
                 cb = gui.add_checkbox(label, default)
-                cb.on_update(lambda ev, name=name: self.scene.set_visible(name, bool(ev.target.value)))
+                cb.on_update(lambda ev, name=name: scene.set_visible(name, bool(ev.target.value)))
         with gui.add_folder("Camera"):
             self._follow_cb = gui.add_checkbox("follow the car", False)
         with gui.add_folder("Replay"):
@@ -234,9 +239,17 @@ class ViserView:
             self._replay_md = gui.add_markdown("")
         load.on_click(lambda ev: self._gui_load(int(self._replay_id.value)))
         self._play.on_click(lambda ev: self._toggle_play())
-        self._slider.on_update(lambda ev: ev.client is not None and self.player and self.player.seek(ev.target.value))
-        self._speed.on_update(lambda ev: self.player and self.player.set_speed(float(ev.target.value[:-1])))
+        self._slider.on_update(self._slider_moved)
+        self._speed.on_update(self._speed_chosen)
         live.on_click(lambda ev: self.show_live())
+
+    def _slider_moved(self, ev: Any) -> None:
+        if ev.client is not None and self.player is not None:  # a browser moved it, not _replay_gui_sync
+            self.player.seek(ev.target.value)
+
+    def _speed_chosen(self, ev: Any) -> None:
+        if self.player is not None:
+            self.player.set_speed(float(ev.target.value[:-1]))  # "2x" -> 2.0
 
     def _client_connected(self, client: Any) -> None:
         """Per browser: the token field that arms click-to-set-goal for that browser only."""
@@ -350,7 +363,7 @@ class ViserView:
         xy = (round(float(p[0]), 3), round(float(p[1]), 3))
         err = self.goal_error(xy)
         if err is None:
-            applied = self.supervisor.command("goal", self._live["trial_id"], xy=list(xy))
+            applied = self.supervisor.command(SetGoal(self._live["trial_id"], xy))
             err = None if applied else "the trial ended"
         if note is not None:
             note.content = f"Goal ({xy[0]:.2f}, {xy[1]:.2f}) " + ("sent." if err is None else f"refused: {err}")

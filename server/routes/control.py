@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, status
 
 from server.deps import RequireToken, SettingsDep, SupervisorDep
+from server.messages import SetGoal, SetVMax
 from server.schemas import ControlPublic, EstopPublic, GoalUpdate, VMaxUpdate
 from server.specs import check_v_max, spec_from_dict
 from server.supervisor import Running, Supervisor
@@ -15,7 +17,7 @@ from stack.core import OccupancyGrid, Pose2D
 router = APIRouter(tags=["control"])
 
 _grid_lock = threading.Lock()
-NO_TRIAL = {409: {"description": "no trial is running"}}
+NO_TRIAL: dict[int | str, dict[str, Any]] = {409: {"description": "no trial is running"}}
 
 
 @router.post("/estop", dependencies=[RequireToken])
@@ -44,7 +46,7 @@ def set_v_max(body: VMaxUpdate, supervisor: SupervisorDep, settings: SettingsDep
     """Change the running trial's speed limit (taken at its next replan)."""
     check_v_max(body.v_max, settings.v_max_ceiling)
     cur = _running(supervisor)
-    applied = supervisor.command("v_max", cur.trial_id, value=body.v_max)
+    applied = supervisor.command(SetVMax(cur.trial_id, body.v_max))
     return ControlPublic(trial_id=cur.trial_id, applied=applied,
                          detail=f"v_max {body.v_max:g} m/s from the next replan" if applied else "the trial ended")
 
@@ -74,7 +76,7 @@ def set_goal(body: GoalUpdate, request: Request, supervisor: SupervisorDep) -> C
     if cur.vehicle != "vesc":  # the car has no ground truth: its goal is in the mapper's frame, unchecked
         grid, radius = _world_grid(request, cur)
         check_pose(grid, Pose2D(body.goal[0], body.goal[1], 0.0), radius, "goal")
-    applied = supervisor.command("goal", cur.trial_id, xy=list(body.goal))
+    applied = supervisor.command(SetGoal(cur.trial_id, body.goal))
     return ControlPublic(trial_id=cur.trial_id, applied=applied,
                          detail=f"goal ({body.goal[0]:g}, {body.goal[1]:g}) from the next replan" if applied
                          else "the trial ended")

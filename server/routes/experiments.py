@@ -13,6 +13,7 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
+from server.messages import Abort
 from server.registry import prediction_modes
 from server.schemas import CellSummaryOut, ExperimentCreate, ExperimentPublic
 from server.settings import Settings
@@ -29,6 +30,7 @@ from server.tables import Experiment, ExperimentState, Trial, TrialState, utcnow
 from stack.core import ConfigError
 from stack.runtime.batch.experiment import summarise
 from stack.runtime.missions import ExperimentSpec, parse_experiment
+from stack.runtime.outcome import Outcome
 
 router = APIRouter(tags=["experiments"])
 
@@ -48,7 +50,7 @@ def _spec(body: ExperimentCreate, settings: Settings) -> tuple[ExperimentSpec, s
         spec = parse_experiment(data)
         check_world_names(spec)
         source = "request"
-    modes = prediction_modes()
+    modes = prediction_modes(settings.home)
     for cell in spec.cells:
         check_prediction(cell.prediction, modes)
         check_v_max(cell.v_max, settings.v_max_ceiling)
@@ -136,7 +138,7 @@ def abort_experiment(experiment_id: ExperimentId, session: SessionDep, superviso
     """Queued trials end as ``aborted``; the running one (if it belongs here) is aborted."""
     exp = _get(session, experiment_id)
     session.execute(update(Trial).where(Trial.experiment_id == exp.id, Trial.state == TrialState.QUEUED.value)
-                    .values(state=TrialState.DONE.value, outcome="aborted", finished_at=utcnow(),
+                    .values(state=TrialState.DONE.value, outcome=Outcome.ABORTED.value, finished_at=utcnow(),
                             message="experiment aborted"))
     if exp.state != ExperimentState.DONE.value:
         exp.state = ExperimentState.ABORTED.value
@@ -147,6 +149,6 @@ def abort_experiment(experiment_id: ExperimentId, session: SessionDep, superviso
     session.commit()
     cur = supervisor.current()
     if cur is not None and cur.experiment_id == exp.id:
-        supervisor.command("abort", cur.trial_id)
+        supervisor.command(Abort(cur.trial_id))
     session.refresh(exp)
     return experiment_public(session, exp)

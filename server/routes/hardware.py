@@ -11,6 +11,7 @@ from fastapi import APIRouter, HTTPException, status
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
 from server.hardware import hardware_info
+from server.messages import End
 from server.routes.trials import TrialId, get_trial_or_404, trial_public
 from server.schemas import AbortPublic, HardwarePublic
 from server.tables import TrialState
@@ -37,7 +38,7 @@ def end_trial(trial_id: TrialId, session: SessionDep, supervisor: SupervisorDep)
     if t.state != TrialState.RUNNING.value:
         raise HTTPException(status.HTTP_409_CONFLICT, f"trial {trial_id} is {t.state}, not running")
     cur = supervisor.current()
-    if cur is None or cur.trial_id != trial_id or not supervisor.command("end", trial_id):
+    if cur is None or cur.trial_id != trial_id or not supervisor.command(End(trial_id)):
         raise HTTPException(status.HTTP_409_CONFLICT, f"trial {trial_id} is not running in the worker now")
     return AbortPublic(trial=trial_public(t), detail="end delivered: the car brakes and the trial awaits the "
                        "operator's outcome (PUT /api/trials/{id}/outcome)")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi import APIRouter
 
 from server.deps import SettingsDep
@@ -32,7 +34,7 @@ def list_missions(settings: SettingsDep) -> list[MissionPublic]:
     return out
 
 
-def _description(path) -> str:  # type: ignore[no-untyped-def]
+def _description(path: Path) -> str:
     import tomllib
 
     try:

@@ -6,7 +6,7 @@ from fastapi import APIRouter
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from server.deps import SessionDep
+from server.deps import SessionDep, SettingsDep
 from server.registry import ModelInfo, available_models
 from server.schemas import ModelPublic
 from server.tables import Model
@@ -26,10 +26,10 @@ def sync_models(session: Session, infos: list[ModelInfo]) -> None:
 
 
 @router.get("/models")
-def list_models(session: SessionDep) -> list[ModelPublic]:
-    """The models available now, in the registry's order (built-in modes first)."""
-    infos = available_models()
+def list_models(session: SessionDep, settings: SettingsDep) -> list[ModelPublic]:
+    """The models available now in the server's data dir, in the registry's order (built-in modes first)."""
+    infos = available_models(settings.home)
     sync_models(session, infos)
     rows = {r.id: r for r in session.scalars(select(Model).where(Model.id.in_([m.id for m in infos])))}
-    return [ModelPublic(id=m.id, kind=m.kind, description=m.description, path=m.path,  # type: ignore[arg-type]
+    return [ModelPublic(id=m.id, kind=m.kind, description=m.description, path=m.path,
                         created_at=rows[m.id].created_at) for m in infos]

@@ -7,7 +7,7 @@ import dataclasses
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from pathlib import Path as FilePath
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Request, status
 from fastapi.responses import StreamingResponse
@@ -16,13 +16,15 @@ from sqlalchemy.orm import Session
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
 from server.hardware import HARDWARE_WORLD, build_hardware_trial
+from server.messages import Abort
 from server.registry import prediction_modes
-from server.schemas import AbortPublic, OutcomeName, OutcomeUpdate, TrialCreate, TrialPage, TrialPublic
+from server.schemas import AbortPublic, OutcomeUpdate, TrialCreate, TrialPage, TrialPublic
 from server.settings import Settings
 from server.specs import check_prediction, check_v_max, load_named_mission, parse_world, spec_to_dict
 from server.tables import Trial, TrialState, utcnow
 from stack.core import ConfigError
 from stack.runtime.missions import TrialSpec
+from stack.runtime.outcome import Outcome
 
 router = APIRouter(tags=["trials"])
 
@@ -59,12 +61,13 @@ def build_spec(body: TrialCreate, settings: Settings) -> TrialSpec:
         spec = load_named_mission(settings.missions_dir, body.mission)
     else:
         spec = TrialSpec(world=parse_world(str(body.world), body.start, body.goal))
-    overrides = {k: v for k, v in (("v_max", body.v_max), ("prediction", body.prediction), ("seed", body.seed),
-                                   ("timeout_s", body.timeout_s), ("latency", body.latency),
-                                   ("name", body.name or None)) if v is not None}
+    overrides: dict[str, Any] = {
+        k: v for k, v in (("v_max", body.v_max), ("prediction", body.prediction), ("seed", body.seed),
+                          ("timeout_s", body.timeout_s), ("latency", body.latency), ("name", body.name or None))
+        if v is not None}
     spec = dataclasses.replace(spec, **overrides)
     check_v_max(spec.v_max, settings.v_max_ceiling)
-    check_prediction(spec.prediction, prediction_modes())
+    check_prediction(spec.prediction, prediction_modes(settings.home))
     from stack.runtime.trial import build_world, trial_config
 
     build_world(spec, trial_config(spec))  # the world exists; explicit start/goal are free and on the map
@@ -99,8 +102,8 @@ def _naive_utc(d: datetime) -> datetime:
 @router.get("/trials")
 def list_trials(
     session: SessionDep,
-    outcome: OutcomeName | None = None,
-    state: Literal["queued", "running", "done"] | None = None,
+    outcome: Outcome | None = None,
+    state: TrialState | None = None,
     prediction: Annotated[str | None, Query(max_length=100)] = None,
     world: Annotated[str | None, Query(max_length=300)] = None,
     vehicle: Literal["sim", "vesc"] | None = None,
@@ -118,8 +121,9 @@ def list_trials(
     recorded, else the automatic one."""
     conds = []
     if outcome is not None:
-        conds.append(func.coalesce(Trial.operator_outcome, Trial.outcome) == outcome)
-    for col, value in ((Trial.state, state), (Trial.prediction, prediction), (Trial.world, world),
+        conds.append(func.coalesce(Trial.operator_outcome, Trial.outcome) == outcome.value)
+    state_value = state.value if state is not None else None
+    for col, value in ((Trial.state, state_value), (Trial.prediction, prediction), (Trial.world, world),
                        (Trial.vehicle, vehicle), (Trial.experiment_id, experiment_id)):
         if value is not None:
             conds.append(col == value)
@@ -155,12 +159,12 @@ def abort_trial(trial_id: TrialId, session: SessionDep, supervisor: SupervisorDe
     if t.state == TrialState.DONE.value:
         raise HTTPException(status.HTTP_409_CONFLICT, f"trial {trial_id} has already ended ({t.effective_outcome})")
     if t.state == TrialState.QUEUED.value:
-        t.state, t.outcome, t.finished_at = TrialState.DONE.value, "aborted", utcnow()
+        t.state, t.outcome, t.finished_at = TrialState.DONE.value, Outcome.ABORTED.value, utcnow()
         t.message = "aborted while queued"
         session.commit()
         return AbortPublic(trial=trial_public(t), detail="aborted before it started")
     cur = supervisor.current()
-    if cur is None or cur.trial_id != trial_id or not supervisor.command("abort", trial_id):
+    if cur is None or cur.trial_id != trial_id or not supervisor.command(Abort(trial_id)):
         raise HTTPException(status.HTTP_409_CONFLICT, f"trial {trial_id} is not running in the worker now")
     return AbortPublic(trial=trial_public(t), detail="abort delivered; the trial ends at its next tick")
 
@@ -172,7 +176,7 @@ def record_outcome(trial_id: TrialId, body: OutcomeUpdate, session: SessionDep) 
     t = get_trial_or_404(session, trial_id)
     if t.state != TrialState.DONE.value:
         raise HTTPException(status.HTTP_409_CONFLICT, f"trial {trial_id} is {t.state}; record its outcome when it ends")
-    t.operator_outcome = body.outcome
+    t.operator_outcome = body.outcome.value if body.outcome is not None else None
     t.outcome_recorded_at = utcnow() if body.outcome is not None else None
     if body.notes is not None:
         t.notes = body.notes

@@ -16,7 +16,7 @@ from pydantic import BaseModel, Field
 
 router = APIRouter(tags=["viewer"])
 
-NO_VIEW = {409: {"description": "the server runs without the 3D view"}}
+NO_VIEW: dict[int | str, dict[str, Any]] = {409: {"description": "the server runs without the 3D view"}}
 
 
 class ViewerPublic(BaseModel):

@@ -3,22 +3,22 @@
 ``GET /api/worlds`` lists the generator families and the shipped maps; ``GET /api/worlds/{spec}``
 gives one world's grid geometry (resolution, origin, size in cells), its start pose and goal;
 ``GET /api/worlds/{spec}/preview.png`` is ``stack.world.render`` of it (route, start, goal,
-scale bar). A spec is ``GENERATOR:SEED``, ``MAP`` or ``MAP@SEED`` (``server.specs.parse_world``):
-names only, never paths. Built worlds are cached per app (a generator or a large map takes a while).
+scale bar). A spec is ``GENERATOR:SEED``, ``MAP`` or ``MAP@SEED``: the stack's world-spec grammar
+(``stack.world.spec.parse_spec`` with ``paths=False``: names only, never paths), with its errors.
+Built worlds are cached per app (a generator or a large map takes a while).
 """
 
 from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
-from server.specs import parse_world
-from stack.runtime.worlds import World
+from stack.runtime.worlds import World, WorldSpec, parse_spec
 
 router = APIRouter(tags=["worlds"])
 
@@ -36,7 +36,7 @@ class WorldsPublic(BaseModel):
 class WorldInfo(BaseModel):
     spec: str
     name: str
-    kind: str = Field(description="generator | map")
+    kind: Literal["generator", "map"]
     source: str
     resolution: float = Field(description="[m/cell]")
     origin: list[float] = Field(description="pose of cell (0, 0)'s corner [x m, y m, yaw rad]")
@@ -48,23 +48,23 @@ class WorldInfo(BaseModel):
     preview_scale: int = Field(description="pixels per cell of preview.png")
 
 
-def _world(request: Request, spec: str) -> tuple[World, str]:
-    mw = parse_world(spec, None, None)
-    key = mw.spec
+def _world(request: Request, text: str) -> tuple[World, WorldSpec]:
+    spec = parse_spec(text, paths=False)
+    key = str(spec)
     with _lock:
         cache: OrderedDict[str, World] = getattr(request.app.state, "world_cache", None) or OrderedDict()
         request.app.state.world_cache = cache
         if key in cache:
             cache.move_to_end(key)
-            return cache[key], mw.label
+            return cache[key], spec
     from stack.runtime.worlds import load_world
 
-    world = load_world(key)
+    world = load_world(spec)
     with _lock:
         cache[key] = world
         while len(cache) > CACHE_SIZE:
             cache.popitem(last=False)
-    return world, mw.label
+    return world, spec
 
 
 def _scale(world: World) -> int:
@@ -79,11 +79,11 @@ def list_worlds() -> WorldsPublic:
     return WorldsPublic(generators=list(GENERATORS), maps=list(shipped_maps()))
 
 
-@router.get("/worlds/{spec}", responses={422: {"description": "not a generator or shipped map name"}})
+@router.get("/worlds/{spec}", responses={422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}})
 def get_world(spec: WorldSpecParam, request: Request) -> WorldInfo:
-    world, label = _world(request, spec)
+    world, parsed = _world(request, spec)
     g, o = world.grid, world.grid.origin
-    return WorldInfo(spec=label, name=world.name, kind="generator" if ":" in label else "map", source=world.source,
+    return WorldInfo(spec=parsed.label, name=world.name, kind=parsed.kind, source=world.source,
                      resolution=g.resolution, origin=[o.x, o.y, o.yaw], width=g.width, height=g.height,
                      start=[world.start.x, world.start.y, world.start.yaw], goal=[world.goal.x, world.goal.y],
                      route_length_m=round(world.route_length_m, 3), preview_scale=_scale(world))
@@ -91,7 +91,7 @@ def get_world(spec: WorldSpecParam, request: Request) -> WorldInfo:
 
 @router.get("/worlds/{spec}/preview.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}},
-                       422: {"description": "not a generator or shipped map name"}})
+                       422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}})
 def world_preview(spec: WorldSpecParam, request: Request) -> Response:
     """The world drawn by ``stack.world.render``: top of the image = the map's +y edge."""
     import cv2

@@ -11,8 +11,11 @@ import importlib
 import pkgutil
 
 
-def register_all(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Import every module of this package (sorted) and let it add its sub-commands."""
+def register_all(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Import every public module of this package (sorted) and let it add its sub-commands
+    (``_name`` modules are helpers, such as ``_home``)."""
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
         module = importlib.import_module(f"{__name__}.{info.name}")
         module.register(sub)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
+
+from stack.commands._home import add_home_option, resolve_home
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "adapt",
         help="collect in a new environment, fine-tune a model on it, re-evaluate (the paper's fine-tuning)",
@@ -15,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "record self-supervised pairs (as `prednav collect`), fine-tune BASE on them into MODEL_ID "
         "(as `prednav finetune`), then score base and fine-tuned model against the baselines on "
         "pairs recorded in EVAL_WORLDS of the same environment (as `prednav eval-predictor`). "
-        "Data and a report.json go to $PREDNAV_HOME/datasets/adapt-MODEL_ID/.",
+        "Data and a report.json go to HOME/datasets/adapt-MODEL_ID/; the model to HOME/models.",
         epilog="example:\n  prednav adapt --worlds office:20000 office:20001 --eval-worlds office:20002 "
         "--id office-ft\n  prednav adapt --worlds building_31@1 --eval-worlds building_31@2 --id b31-ft",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -30,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--lr", type=float, default=2e-4, help="Adam learning rate (default 2e-4)")
     p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and training (default 0)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    p.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(p, "models, datasets")
     p.set_defaults(handler=_run)
 
 
@@ -61,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
         bar.set_postfix(loss=f"{loss:.4f}")
         bar.update(1)
 
-    report = adapt(args.worlds, args.eval_worlds, args.id, base=args.base, home=args.home,
+    report = adapt(args.worlds, args.eval_worlds, args.id, base=args.base, home=resolve_home(args.home),
                    speed_mps=args.speed, seed=args.seed, train=train, progress=stage,
                    collect_progress=world, train_progress=step)
     stage("done")

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from pathlib import Path
+
+from stack.commands._home import add_home_option, dataset_path, resolve_home
 
 log = logging.getLogger(__name__)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "collect",
         help="drive worlds and record (observed window, final-map window) training pairs",
@@ -25,12 +26,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--worlds", nargs="+", required=True, metavar="WORLD",
                    help="world specs: NAME:SEED (generator), a shipped map name, or FILE.yaml[@SEED]")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="dataset directory")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="dataset directory (a bare NAME: HOME/datasets/NAME, where train/eval find it by name)")
     p.add_argument("--speed", type=float, default=1.0, metavar="M", help="driving speed [m/s] (default 1)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed (world i uses SEED + i)")
     p.add_argument("--depth-filter", choices=("disparity", "depth"), default=None,
                    help="domain of the gradient filter: disparity (the loop's default) or depth (the "
                    "paper's literal reading; README, Deviations). Recorded in the manifest.")
+    add_home_option(p, "datasets: where a bare --out NAME goes")
     p.set_defaults(handler=_run)
 
 
@@ -52,7 +55,8 @@ def _run(args: argparse.Namespace) -> int:
     cfg = StackConfig()
     if args.depth_filter is not None:
         cfg = with_overrides(cfg, {"depth_filter": {"domain": args.depth_filter}})
-    summary = collect(args.worlds, args.out, speed_mps=args.speed, seed=args.seed, config=cfg, progress=step)
+    out = dataset_path(args.out, resolve_home(args.home))
+    summary = collect(args.worlds, out, speed_mps=args.speed, seed=args.seed, config=cfg, progress=step)
     bar.close()
     sys.stdout.write(f"{summary.samples} samples from {summary.worlds} worlds -> {summary.manifest}\n")
     return 0

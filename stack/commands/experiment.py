@@ -6,8 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from stack.commands._home import add_home_option, resolve_home
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "experiment",
         help="run a batch of trials from an experiment file",
@@ -25,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="local worker processes, or an existing Ray cluster (pip install 'prednav[ray]')")
     p.add_argument("--address", help="Ray cluster address (with --executor ray), e.g. 127.0.0.1:6379")
     p.add_argument("--no-logs", action="store_true", help="do not keep per-trial telemetry logs")
+    add_home_option(p, "the models that learned prediction modes name")
     p.set_defaults(handler=_run)
 
 
@@ -34,6 +37,7 @@ def _run(args: argparse.Namespace) -> int:
     from stack.core import ConfigError
     from stack.runtime.batch.experiment import run_experiment
     from stack.runtime.missions import load_experiment
+    from stack.runtime.outcome import Outcome
 
     if args.trials is not None and args.trials < 1:
         raise ConfigError(f"--trials must be >= 1, got {args.trials}")
@@ -46,12 +50,13 @@ def _run(args: argparse.Namespace) -> int:
 
     def step(row: dict) -> None:
         nonlocal ok
-        ok += row.get("outcome") == "success"
+        ok += row.get("outcome") == Outcome.SUCCESS.value
         bar.set_postfix(success=f"{ok}/{bar.n + 1}")
         bar.update(1)
 
     cells = run_experiment(spec, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, keep_logs=not args.no_logs, progress=step)
+                           address=args.address, keep_logs=not args.no_logs, progress=step,
+                           home=resolve_home(args.home))
     bar.close()
     sys.stdout.write((args.out / "summary.md").read_text())
     sys.stdout.write(f"\nwrote {args.out}/trials.csv, summary.md, summary.csv, success.png\n")

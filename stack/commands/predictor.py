@@ -10,8 +10,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from stack.commands._home import add_home_option, dataset_path, resolve_home
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     e = sub.add_parser(
         "eval-predictor",
         help="score a model and the baselines on the hidden cells of a dataset",
@@ -24,11 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     e.add_argument("--model", required=True, metavar="MODEL",
                    help="'zero-shot', a registered model id, a .pt file, or 'none' (baselines only)")
-    e.add_argument("--data", nargs="+", type=Path, required=True, metavar="DIR", help="dataset directories")
+    e.add_argument("--data", nargs="+", required=True, metavar="DIR",
+                   help="dataset directories (a bare NAME: HOME/datasets/NAME)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--no-closing", action="store_true", help="score the model without the 5x5 closing")
     e.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    e.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(e)
     e.set_defaults(handler=_eval)
     r = sub.add_parser(
         "predictor-report",
@@ -43,12 +46,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("--models", nargs="+", required=True, metavar="MODEL", help="model ids ('zero-shot' allowed)")
-    r.add_argument("--sets", nargs="+", required=True, metavar="SET=DIR[,DIR]", help="named dataset groups")
+    r.add_argument("--sets", nargs="+", required=True, metavar="SET=DIR[,DIR]",
+                   help="named dataset groups (a bare NAME: HOME/datasets/NAME)")
     r.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     r.add_argument("--figures", nargs="*", default=None, metavar="SET",
                    help="sets to draw side by side (default: all)")
     r.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    r.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(r)
     r.set_defaults(handler=_report)
     c = sub.add_parser(
         "calibrate-predictor",
@@ -62,16 +66,17 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     c.add_argument("--model", required=True, metavar="MODEL", help="a registered model id")
-    c.add_argument("--data", nargs="+", type=Path, required=True, metavar="DIR", help="validation datasets")
+    c.add_argument("--data", nargs="+", required=True, metavar="DIR",
+                   help="validation datasets (a bare NAME: HOME/datasets/NAME)")
     c.add_argument("--offsets", nargs="+", type=float, default=[-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0],
                    metavar="B", help="offsets to try (default -2 ... 1 in steps of 0.5)")
     c.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    c.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(c)
     c.set_defaults(handler=_calibrate)
     m = sub.add_parser("models", help="list the registered map-prediction models",
-                       description="The shipped model and every model in $PREDNAV_HOME/models.")
+                       description="The shipped model and every model in HOME/models.")
     m.add_argument("--json", action="store_true", help="print JSON")
-    m.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(m)
     m.set_defaults(handler=_models)
 
 
@@ -87,28 +92,31 @@ def _eval(args: argparse.Namespace) -> int:
     from stack.prediction.registry import load_model
 
     torch.set_num_threads(args.threads)
-    data = WindowDataset(args.data)
+    home = resolve_home(args.home)
+    dirs = [dataset_path(d, home) for d in args.data]
+    data = WindowDataset(dirs)
     model, model_id = None, "none"
     if args.model != "none":
-        net, info = load_model(args.model, args.home)
+        net, info = load_model(args.model, home)
         model, model_id = WindowModel.of(net, info), info.id
     cfg = dataclasses.replace(PredictionConfig(), closing_enabled=not args.no_closing)
     bar, step = _window_bar(len(data), "eval")
     result = evaluate(data, model, cfg, progress=step)
     bar.close()
-    doc = {"model": model_id, "data": [str(d) for d in args.data], "samples": len(data),
+    doc = {"model": model_id, "data": [str(d) for d in dirs], "samples": len(data),
            "data_hash": data.summary()["hash"], "closing": cfg.closing_enabled, "methods": result}
     if args.json:
         sys.stdout.write(json.dumps(doc) + "\n")
         return 0
-    sys.stdout.write(f"{model_id} on {len(data)} windows ({', '.join(map(str, args.data))})\n")
+    sys.stdout.write(f"{model_id} on {len(data)} windows ({', '.join(map(str, dirs))})\n")
     sys.stdout.write("| method | occ IoU | occ P | occ R | occ F1 | occ F1 (1 cell) | free F1 | accuracy | "
                      "coverage |\n")
     sys.stdout.write("|---|---|---|---|---|---|---|---|---|\n")
-    for name, r in result.items():
-        o, f = r["occupied"], r["free"]  # type: ignore[index]
+    table: dict[str, Any] = result  # method -> nested metric dicts (evaluation.evaluate)
+    for name, r in table.items():
+        o, f = r["occupied"], r["free"]
         sys.stdout.write(f"| {name} | {o['iou']:.3f} | {o['precision']:.3f} | {o['recall']:.3f} | {o['f1']:.3f} | "
-                         f"{r['occupied_within_1']['f1']:.3f} | "  # type: ignore[index]
+                         f"{r['occupied_within_1']['f1']:.3f} | "
                          f"{f['f1']:.3f} | {r['accuracy']:.3f} | {r['coverage']:.3f} |\n")
     return 0
 
@@ -138,10 +146,11 @@ def _calibrate(args: argparse.Namespace) -> int:
     from stack.prediction.registry import load_model, set_decision
 
     torch.set_num_threads(args.threads)
-    net, info = load_model(args.model, args.home)
+    home = resolve_home(args.home)
+    net, info = load_model(args.model, home)
     if info.shipped:
         raise ConfigError(f"{info.id} is the shipped model; calibrate a registered copy instead")
-    data = WindowDataset(args.data)
+    data = WindowDataset([dataset_path(d, home) for d in args.data])
     bar, step = _window_bar(len(data), "calibrate")
     scores = calibrate_offset(data, WindowModel(net), tuple(args.offsets), progress=step)
     bar.close()
@@ -171,7 +180,7 @@ def _margin(model: Any, baseline: Any) -> dict[str, object]:
 def _models(args: argparse.Namespace) -> int:
     from stack.prediction.registry import list_models
 
-    models = [m.public() for m in list_models(args.home)]
+    models = [m.public() for m in list_models(resolve_home(args.home))]
     if args.json:
         sys.stdout.write(json.dumps(models, indent=2) + "\n")
         return 0
@@ -192,16 +201,17 @@ def _report(args: argparse.Namespace) -> int:
     from stack.runtime.tools.prediction_figures import metric_chart, side_by_side
 
     torch.set_num_threads(args.threads)
+    home = resolve_home(args.home)
     models = {}
     for m in args.models:
-        net, info = load_model(m, args.home)
+        net, info = load_model(m, home)
         models[info.id] = WindowModel.of(net, info)
     sets = {}
     for item in args.sets:
         name, _, dirs = item.partition("=")
         if not dirs:
             raise SystemExit(f"prednav predictor-report: error: --sets wants NAME=DIR[,DIR], got {item!r}")
-        sets[name] = [Path(d) for d in dirs.split(",")]
+        sets[name] = [dataset_path(d, home) for d in dirs.split(",")]
     results: dict[str, dict[str, object]] = {}
     for name, dirs in tqdm(sets.items(), desc="report", unit="set", file=sys.stderr):
         data = WindowDataset(dirs)

@@ -1,7 +1,8 @@
 """``prednav serve``: the server (REST under /api, OpenAPI at /docs) and its trial worker.
 
 Bound to 127.0.0.1 unless told otherwise; flags override the ``PREDNAV_*`` environment
-variables (PREDNAV_HOME, PREDNAV_TOKEN, PREDNAV_HOST, PREDNAV_PORT, PREDNAV_VISER_PORT).
+variables (PREDNAV_HOME, PREDNAV_TOKEN, PREDNAV_HOST, PREDNAV_PORT, PREDNAV_VISER_PORT). The data
+dir is resolved here (``--home``, else PREDNAV_HOME, else ./prednav-data) like every other command's.
 The server package is imported inside the handler: the stack never imports it at module level.
 """
 
@@ -10,8 +11,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from stack.commands._home import add_home_option, resolve_home
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "serve",
         help="run the server: REST API, trial worker and (later) the operator console",
@@ -22,14 +25,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "  PREDNAV_TOKEN=... prednav serve --host 0.0.0.0   # reachable from the network: keep the token secret",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--home", type=Path, metavar="DIR", help="data dir (SQLite, logs, models); env PREDNAV_HOME, "
-                   "default ./prednav-data")
+    add_home_option(p, "SQLite, logs, token, models, datasets")
     p.add_argument("--host", help="address to bind; env PREDNAV_HOST, default 127.0.0.1")
     p.add_argument("--port", type=int, help="HTTP port; env PREDNAV_PORT, default 8000")
     p.add_argument("--viser-port", type=int, help="port of the live 3D view; env PREDNAV_VISER_PORT, default 8080")
     p.add_argument("--token", help="bearer token of mutating calls; env PREDNAV_TOKEN (prefer the env: "
                    "flags show in ps)")
-    p.add_argument("--missions", type=Path, metavar="DIR", help="mission/experiment folder (default: missions/)")
+    p.add_argument("--missions", type=Path, metavar="DIR",
+                   help="mission/experiment folder (default: the shipped ones, stack/missions)")
     p.add_argument("--vesc-port", metavar="DEV", help="the VESC's serial device: enables vehicle 'vesc' trials "
                    "(overrides the hardware config's [vesc].port); env PREDNAV_VESC_PORT")
     p.add_argument("--hardware-config", type=Path, metavar="FILE", help="a racecar.toml (VESC, safety, mapper "
@@ -43,6 +46,6 @@ def _run(args: argparse.Namespace) -> int:
     # such in the import-linter contract (pyproject.toml), and imported only when it runs.
     from server import serve
 
-    return serve.run(home=args.home, host=args.host, port=args.port, viser_port=args.viser_port,
+    return serve.run(home=resolve_home(args.home), host=args.host, port=args.port, viser_port=args.viser_port,
                      token=args.token, missions_dir=args.missions, access_log=args.access_log,
                      vesc_port=args.vesc_port, hardware_config=args.hardware_config)

@@ -7,14 +7,15 @@ import json
 import sys
 from pathlib import Path
 
+from stack.commands._home import add_home_option, dataset_path, resolve_home
 from stack.core.config import INPUT_PRIORS, LR_SCHEDULES, ROTATIONS
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", nargs="+", type=Path, required=True, metavar="DIR",
-                   help="dataset directories written by `prednav collect`")
+    p.add_argument("--data", nargs="+", required=True, metavar="DIR",
+                   help="dataset directories written by `prednav collect` (a bare NAME: HOME/datasets/NAME)")
     p.add_argument("--id", required=True, metavar="MODEL_ID",
-                   help="registry id; the model is written to $PREDNAV_HOME/models/MODEL_ID.pt (+ .json)")
+                   help="registry id; the model is written to HOME/models/MODEL_ID.pt (+ .json)")
     p.add_argument("--epochs", type=int, default=10, help="passes over the data (default 10)")
     p.add_argument("--max-steps", type=int, default=0, metavar="N", help="stop after N steps (default: no cap)")
     p.add_argument("--batch-size", type=int, default=16, metavar="B", help="batch size (default 16)")
@@ -32,7 +33,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="batches over which batch norm's statistics are re-estimated after each epoch "
                    "(default 50; 0 keeps the moving averages)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    p.add_argument("--home", type=Path, default=None, help="data dir (default $PREDNAV_HOME or ./prednav-data)")
+    add_home_option(p, "models, datasets: the model is registered there")
 
 
 def _beta(p: argparse.ArgumentParser) -> None:
@@ -40,7 +41,7 @@ def _beta(p: argparse.ArgumentParser) -> None:
                    help="Cui et al. effective-number beta of the class-balanced loss (default 0.9999)")
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     t = sub.add_parser(
         "train",
         help="train a map-prediction U-Net on collected data",
@@ -77,8 +78,10 @@ def _train(args: argparse.Namespace) -> int:
     from stack.core.config import PredictionConfig, PredictionTrainConfig
     from stack.prediction.training import train_model
 
+    home = resolve_home(args.home)
+    data = [dataset_path(d, home) for d in args.data]
     lr = args.lr if args.lr is not None else (2e-4 if args.base else 1e-3)
-    rotation = args.rotation or (_base_rotation(args.base, args.home) if args.base else "continuous")
+    rotation = args.rotation or (_base_rotation(args.base, home) if args.base else "continuous")
     train = PredictionTrainConfig(loss=args.loss, epochs=args.epochs, batch_size=args.batch_size, lr=lr,
                                   seed=args.seed, rotate=not args.no_rotate, rotation=rotation,
                                   max_steps=args.max_steps, bn_recalibration_batches=args.bn_batches,
@@ -95,14 +98,14 @@ def _train(args: argparse.Namespace) -> int:
         bar.set_postfix(loss=f"{loss:.4f}")
         bar.update(1)
 
-    info = train_model(args.data, args.id, prediction=pred, train=train, home=args.home, base=args.base,
+    info = train_model(data, args.id, prediction=pred, train=train, home=home, base=args.base,
                        progress=step)
     bar.close()
     sys.stdout.write(json.dumps(info.public(), indent=2) + "\n")
     return 0
 
 
-def _base_rotation(base: str, home: Path | None) -> str:
+def _base_rotation(base: str, home: Path) -> str:
     """The rotation augmentation model ``base`` was trained with (old checkpoints: continuous)."""
     from stack.prediction.registry import resolve
 

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from stack.commands._home import add_home_option, resolve_home
 from stack.core import ConfigError
 
 
@@ -20,7 +21,7 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
     return vals
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "trial",
         help="run one simulated trial",
@@ -33,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--mission", type=Path, metavar="FILE", help="a mission TOML file (see missions/)")
-    src.add_argument("--map", metavar="MAP", help="a map YAML file or a shipped map name (with --start/--goal)")
+    src.add_argument("--map", metavar="MAP", help="a map YAML file or a shipped map name, optionally @SEED "
+                     "(with --start/--goal)")
     src.add_argument("--world", metavar="SPEC", help="a world spec: GENERATOR:SEED or MAP[@SEED]")
     p.add_argument("--start", metavar="X,Y,YAW", help="start pose [m, m, rad] (with --map)")
     p.add_argument("--goal", metavar="X,Y", help="goal position [m] (with --map)")
@@ -45,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="stage latencies: measured compute times or fixed budgets")
     p.add_argument("--log", type=Path, metavar="FILE", help="write the telemetry log (JSON lines) here")
     p.add_argument("--json", action="store_true", help="print one JSON object with the outcome and metrics")
+    add_home_option(p, "the models that --prediction MODEL_ID names")
     p.set_defaults(handler=_run)
 
 
@@ -52,6 +55,7 @@ def _spec(args: argparse.Namespace):  # -> TrialSpec
     import dataclasses
 
     from stack.runtime.missions import MissionWorld, TrialSpec, load_mission
+    from stack.world.spec import parse_spec
 
     if args.mission is not None:
         spec = load_mission(args.mission)
@@ -62,15 +66,14 @@ def _spec(args: argparse.Namespace):  # -> TrialSpec
             raise ConfigError("give both --start X,Y,YAW and --goal X,Y (or neither, to choose them)")
         start = _floats(args.start, 3, "--start") if args.start else None
         goal = _floats(args.goal, 2, "--goal") if args.goal else None
-        spec = TrialSpec(world=MissionWorld(map=args.map, seed=args.seed or 0, start=start, goal=goal))
+        world = parse_spec(args.map, default_seed=args.seed or 0)  # MAP[@SEED]; --seed picks start/goal
+        if world.kind != "map":
+            raise ConfigError(f"--map {args.map!r} is a generator world; give it as --world {args.map}")
+        spec = TrialSpec(world=MissionWorld.of(world, start, goal))
     else:
-        name, _, seed = args.world.rpartition(":") if ":" in args.world else ("", "", "")
-        if name and seed.isdigit():
-            world = MissionWorld(generator=name, seed=int(seed))
-        else:
-            head, _, s = args.world.rpartition("@")
-            world = MissionWorld(map=head or args.world, seed=int(s) if head and s.isdigit() else 0)
-        spec = TrialSpec(world=world)
+        if args.start or args.goal:
+            raise ConfigError("--start/--goal go with --map; a --world chooses its own")
+        spec = TrialSpec(world=MissionWorld.of(parse_spec(args.world)))
     overrides = {k: v for k, v in (("v_max", args.v_max), ("prediction", args.prediction),
                                    ("seed", args.seed), ("timeout_s", args.timeout),
                                    ("latency", args.latency)) if v is not None}
@@ -78,10 +81,11 @@ def _spec(args: argparse.Namespace):  # -> TrialSpec
 
 
 def _run(args: argparse.Namespace) -> int:
+    from stack.runtime.outcome import Outcome
     from stack.runtime.trial import run_trial
 
     spec = _spec(args)
-    result = run_trial(spec, log_path=args.log)
+    result = run_trial(spec, log_path=args.log, home=resolve_home(args.home))
     summary = result.summary()
     if args.json:
         sys.stdout.write(json.dumps(summary) + "\n")
@@ -92,6 +96,6 @@ def _run(args: argparse.Namespace) -> int:
             f"{result.outcome.value}: time to goal {ttg}, path {m.path_length_m:.1f} m, max speed "
             f"{m.max_speed_mps:.2f} m/s, min clearance {m.min_clearance_m:.2f} m, {m.replans} replans, "
             f"{m.realtime_factor:.1f}x real time\n")
-        if result.message and result.outcome.value != "success":
+        if result.message and result.outcome is not Outcome.SUCCESS:
             sys.stdout.write(result.message.rstrip() + "\n")
     return 0

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "world",
         help="list, inspect and render worlds (maps and procedural generators)",
@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     src = r.add_mutually_exclusive_group(required=True)
-    src.add_argument("--map", metavar="FILE.yaml", help="a map_server YAML, or a shipped map's name")
+    src.add_argument("--map", metavar="FILE.yaml", help="a map_server YAML, or a shipped map's name, optionally @SEED")
     src.add_argument("--generator", metavar="NAME", help="a generator family (see `prednav world list`)")
     r.add_argument("--seed", type=int, default=0,
                    help="generator seed, or the seed that picks start/goal on a map (default 0)")
@@ -59,21 +59,20 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
+    from stack.core import ConfigError
     from stack.world.map_io import load_map
     from stack.world.render import render_png
-    from stack.world.shipped import shipped_maps
-    from stack.world.spec import load_world
+    from stack.world.spec import WorldSpec, load_world, parse_spec
 
-    if args.seed < 0:
-        raise SystemExit("prednav world render: error: --seed must be >= 0")
     if args.grid_only and not args.map:
         raise SystemExit("prednav world render: error: --grid-only needs --map")
     if args.generator:
-        subject = load_world(f"{args.generator}:{args.seed}")
-    else:
-        maps = shipped_maps()
-        path = maps.get(args.map, Path(args.map))
-        subject = load_map(path) if args.grid_only else load_world(f"{path}@{args.seed}")
+        world = WorldSpec("generator", args.generator, args.seed)
+    else:  # MAP[@SEED], the one world-spec grammar (stack.world.spec); --seed when no @SEED
+        world = parse_spec(args.map, default_seed=args.seed)
+        if world.map_path is None:
+            raise ConfigError(f"--map {args.map!r} is a generator world; give --generator and --seed")
+    subject = load_map(world.map_path) if args.grid_only and world.map_path else load_world(world)
     out = render_png(subject, args.out, scale=args.scale)
     sys.stdout.write(f"wrote {out}\n")
     return 0

@@ -64,6 +64,9 @@ log = logging.getLogger(__name__)
 NX = 6  # stage state: [x, y, v, theta, delta, dt]
 NU = 2
 
+_Option = bool | int | float | str
+_SolverOptions = dict[str, _Option | list[bool] | dict[str, _Option]]  # nlpsol's opts
+
 
 class SolveStatus(enum.Enum):
     SUCCESS = "success"
@@ -119,6 +122,18 @@ class TranscriptionResult:
         return self.status is SolveStatus.SUCCESS
 
 
+@dataclass(frozen=True, slots=True)
+class _NLP:
+    """The symbolic NLP and its constraint layout, as ``_build_nlp`` makes it."""
+
+    problem: dict[str, ca.MX]  # nlpsol's {"x", "p", "f", "g"}
+    lbg: NDArray[np.float64]  # (G,) lower bounds of the constraints g
+    ubg: NDArray[np.float64]  # (G,) upper bounds
+    equality: list[bool]  # (G,) row is an equality (lbg == ubg), for Fatrop
+    clearance_rows: NDArray[np.intp]  # rows of g that are clearance constraints
+    clearance_knots: NDArray[np.float64]  # the knot of each clearance row (k, or k + 0.5 for a midpoint)
+
+
 def signed_values(window: ClearanceWindow) -> NDArray[np.float64]:
     """The window's values in the interpolant's order, negative inside obstacles.
 
@@ -144,14 +159,15 @@ class DirectTranscription:
         config = self.config
         self._n = config.knots
         self._nw = NX * self._n + NU * (self._n - 1)
-        nlp, self._lbg, self._ubg, equality, self._clearance_rows, self._clearance_knots = self._build_nlp()
-        self._cold = self._make_solver(nlp, equality, warm=False)
-        self._warm = self._make_solver(nlp, equality, warm=True)
+        nlp = self._build_nlp()
+        self._lbg, self._ubg = nlp.lbg, nlp.ubg
+        self._clearance_rows, self._clearance_knots = nlp.clearance_rows, nlp.clearance_knots
+        self._cold = self._make_solver(nlp.problem, nlp.equality, warm=False)
+        self._warm = self._make_solver(nlp.problem, nlp.equality, warm=True)
 
     # ------------------------------------------------------------------ building
 
-    def _build_nlp(self) -> tuple[dict, NDArray[np.float64], NDArray[np.float64], list[bool],
-                                  NDArray[np.intp]]:
+    def _build_nlp(self) -> _NLP:
         cfg, veh, n = self.config, self.vehicle, self._n
         cells = cfg.window_cells
         xs, us = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
@@ -228,19 +244,19 @@ class DirectTranscription:
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])
         p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals)
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
-        return (nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp),
-                np.array(clearance_knots))
+        return _NLP(nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp),
+                    np.array(clearance_knots))
 
-    def _make_solver(self, nlp: dict, equality: list[bool], *, warm: bool) -> ca.Function:
+    def _make_solver(self, nlp: dict[str, ca.MX], equality: list[bool], *, warm: bool) -> ca.Function:
         cfg = self.config
         if cfg.solver == "ipopt":
-            ipopt: dict[str, object] = {"print_level": 0, "sb": "yes", "max_iter": cfg.max_iterations}
+            ipopt: dict[str, _Option] = {"print_level": 0, "sb": "yes", "max_iter": cfg.max_iterations}
             if warm:
                 ipopt.update(warm_start_init_point="yes", mu_init=1e-4, warm_start_bound_push=1e-6,
                              warm_start_mult_bound_push=1e-6, warm_start_slack_bound_push=1e-6)
-            opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
+            opts: _SolverOptions = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         else:
-            fatrop: dict[str, object] = {"print_level": 0, "max_iter": cfg.max_iterations}
+            fatrop: dict[str, _Option] = {"print_level": 0, "max_iter": cfg.max_iterations}
             if warm:
                 fatrop.update(mu_init=1e-4, bound_push=1e-4)
             opts = {"print_time": False, "error_on_fail": False, "structure_detection": "auto",
@@ -301,10 +317,10 @@ class DirectTranscription:
             return self._fallback(problem, previous, SolveStatus.NUMERICAL_ERROR, 0, 0.0,
                                   "non-finite clearance window")
         args = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": self._ubg}
-        use_warm = warm_start is not None and warm_start.ok and warm_start.multipliers is not None
-        if use_warm and cfg.solver == "ipopt":
-            args["lam_x0"], args["lam_g0"] = warm_start.multipliers
-        solver = self._warm if use_warm else self._cold
+        multipliers = warm_start.multipliers if warm_start is not None and warm_start.ok else None
+        if multipliers is not None and cfg.solver == "ipopt":
+            args["lam_x0"], args["lam_g0"] = multipliers
+        solver = self._warm if multipliers is not None else self._cold
         t_start = time.perf_counter()
         try:
             sol = solver(**args)

@@ -30,7 +30,7 @@ def resample(trajectory: Trajectory, rate_hz: float,
     """(M,) times [s], (M, 5) states and (M, 2) inputs at ``rate_hz`` over the trajectory."""
     step = 1.0 / rate_hz
     m = int(math.floor(trajectory.duration_s / step + 1e-9)) + 1
-    tau = step * np.arange(m)  # time since the first knot
+    tau = step * np.arange(m, dtype=np.float64)  # time since the first knot
     # The small offset keeps a sample that falls on a knot in that knot's interval despite round-off.
     k = np.minimum(np.floor(tau / trajectory.dt + 1e-9).astype(np.intp), len(trajectory.inputs) - 1)
     states = bicycle.rk4_step_many(trajectory.states[k], trajectory.inputs[k], tau - k * trajectory.dt,

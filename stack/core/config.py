@@ -101,8 +101,8 @@ def _coerce(value: Any, hint: Any, name: str) -> Any:
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{name} must be a list, got {type(value).__name__}")
-        args = typing.get_args(hint)
-        inner = args[0] if args else Any
+        item_hints = typing.get_args(hint)
+        inner = item_hints[0] if item_hints else Any
         return tuple(_coerce(v, inner, name) for v in value)
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 
+@overload
+def wrap_angle(a: float) -> float: ...
+@overload
+def wrap_angle(a: NDArray[np.float64]) -> NDArray[np.float64]: ...
 def wrap_angle(a: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
     """Wrap an angle (or an array of angles) to [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -68,7 +68,7 @@ class Trajectory:
     @property
     def times(self) -> NDArray[np.float64]:
         """(N,) knot times [s]."""
-        return self.t0 + self.dt * np.arange(len(self.states))
+        return self.t0 + self.dt * np.arange(len(self.states), dtype=np.float64)
 
     @property
     def duration_s(self) -> float:

@@ -50,7 +50,7 @@ def gradient_magnitude(depth_m: NDArray[np.float32], ksize: int = 5) -> NDArray[
         depth = depth[nearest[0], nearest[1]]
     gx = cv2.Sobel(depth, cv2.CV_32F, 1, 0, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
     gy = cv2.Sobel(depth, cv2.CV_32F, 0, 1, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
-    return cv2.magnitude(gx, gy)
+    return np.asarray(cv2.magnitude(gx, gy), dtype=np.float32)
 
 
 def drop_mask(depth_m: NDArray[np.float32], config: DepthFilterConfig | None = None) -> NDArray[np.bool_]:

@@ -20,8 +20,9 @@ disc around the start, points need only the reduced ``relaxed_clearance_m``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -42,11 +43,13 @@ def build_clearance(grid: OccupancyGrid, config: ClearanceConfig) -> DistanceFie
     src = free.view(np.uint8)
     if not config.unknown_is_free:
         # Beyond the map is unknown too: a one-cell obstacle ring makes the border count.
-        src = cv2.copyMakeBorder(src, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+        src = np.asarray(cv2.copyMakeBorder(src, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), dtype=np.uint8)
+    dist: NDArray[np.float32]
     if src.all():  # no obstacle anywhere: every point is (practically) unboundedly clear
         dist = np.full(grid.data.shape, np.float32(NO_OBSTACLE_M / grid.resolution))
     else:
-        dist = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE, dstType=cv2.CV_32F)
+        dist = np.asarray(cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE, dstType=cv2.CV_32F),
+                          dtype=np.float32)
         if not config.unknown_is_free:
             dist = dist[1:-1, 1:-1]
     dist *= np.float32(grid.resolution)
@@ -83,8 +86,9 @@ class ClearanceChecker:
     relax_center: tuple[float, float] | None = None  # world xy of the relaxed zone's centre [m]
     relax_radius_m: float = 0.0  # radius of the relaxed zone [m]
     relaxed_clearance_m: float = 0.0  # clearance required inside the zone [m]
-    _view: memoryview = field(init=False, repr=False)
-    _frame: tuple[float, ...] = field(init=False, repr=False)
+    # dataclasses.field in full: the attribute ``field`` above shadows the bare name here.
+    _view: memoryview = dataclasses.field(init=False, repr=False)
+    _frame: tuple[float, ...] = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         d = np.ascontiguousarray(self.field.distance_m, dtype=np.float32)
@@ -92,7 +96,7 @@ class ClearanceChecker:
         if h < 2 or w < 2:
             raise ValueError(f"ClearanceChecker: field must be at least 2x2 cells, got {d.shape}")
         o = self.field.origin
-        object.__setattr__(self, "_view", memoryview(d))
+        object.__setattr__(self, "_view", d.data)  # the array's buffer: memoryview(d)
         # Python floats throughout, so the checks return Python bools (OMPL's bindings need them).
         object.__setattr__(self, "_frame", (float(o.x), float(o.y), math.cos(o.yaw), math.sin(o.yaw),
                                             1.0 / float(self.field.resolution), float(w - 1), float(h - 1)))

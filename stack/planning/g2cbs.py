@@ -180,6 +180,8 @@ def _sample(pieces: list[_Piece], step: float) -> tuple[NDArray[np.float64], ...
             xy[m] = pc.P[0] + local[:, None] * direction
             heading[m] = math.atan2(direction[1], direction[0])
         else:
+            if pc.table_s is None or pc.table_t is None:
+                raise RuntimeError(f"G2CBS: Bezier piece {k} has no arc-length table")  # a bug
             t = np.interp(local, pc.table_s, pc.table_t)
             p, d1, d2 = bezier(pc.P, t)
             xy[m] = p

@@ -169,8 +169,9 @@ def solve_rrt(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy:
         return RRTResult(RRTStatus.SOLVED, _dedupe(np.vstack([start, goal])), 0,
                          time.perf_counter() - t0, False, start_relaxed=relaxed)
     chain = start[None, :]
-    warm = previous_path is not None and config.warm_start and len(previous_path) >= 2
-    if warm:
+    warm = False
+    if previous_path is not None and config.warm_start and len(previous_path) >= 2:
+        warm = True
         chain, complete = warm_chain(previous_path, start, checker)
         if complete and math.hypot(*(chain[-1] - goal)) <= config.goal_tolerance_m:
             if math.hypot(*(chain[-1] - goal)) > 1e-9 and checker.segment_valid(chain[-1], goal):

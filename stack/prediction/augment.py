@@ -35,8 +35,9 @@ def rotate_classes(classes: NDArray[np.uint8], angle_rad: float, fill: int) -> N
     # rows grow along +y, so a counter-clockwise turn in the world is +angle in (x=col, y=row)
     deg = math.degrees(angle_rad)
     M = cv2.getRotationMatrix2D((c, c), -deg, 1.0)
-    return cv2.warpAffine(np.ascontiguousarray(classes, dtype=np.uint8), M, (n, n),
-                          flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=int(fill))
+    rotated = cv2.warpAffine(np.ascontiguousarray(classes, dtype=np.uint8), M, (n, n),
+                             flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=int(fill))
+    return np.asarray(rotated, dtype=np.uint8)
 
 
 def rotate_pair(inp: NDArray[np.uint8], target: NDArray[np.uint8],

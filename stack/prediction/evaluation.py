@@ -10,6 +10,7 @@ holds ``occupied_by_world``: its occupied TP/FP/FN per world, for the world-leve
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -25,8 +26,11 @@ METHODS = ("model", "model_raw", "keep_unknown", "wall_extension")
 
 
 def evaluate(data: WindowDataset, model: WindowModel | None, prediction: PredictionConfig | None = None, *,
-             batch_size: int = 16, progress: Callable[[int, int], None] | None = None) -> dict[str, object]:
-    """Metrics of every method on ``data``'s hidden cells; without ``model`` only the baselines."""
+             batch_size: int = 16, progress: Callable[[int, int], None] | None = None) -> dict[str, dict[str, Any]]:
+    """Metrics of every method on ``data``'s hidden cells; without ``model`` only the baselines.
+
+    Method -> ``Confusion.report()`` plus ``occupied_by_world`` (world -> [TP, FP, FN]).
+    """
     cfg = prediction or PredictionConfig()
     n_out = data.targets.shape[-1]
     conf = {m: Confusion() for m in METHODS if model is not None or not m.startswith("model")}

@@ -37,7 +37,8 @@ class WindowModel:
     """
 
     def __init__(self, net: UNet, output_cells: int = 150, occupied_offset: float = 0.0) -> None:
-        self.net = fold_batch_norm(net).to(memory_format=torch.channels_last)
+        # torch's stubs lack Module.to's memory_format overload (it is supported at runtime)
+        self.net: UNet = fold_batch_norm(net).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
         self.output_cells = output_cells
         self.occupied_offset = float(occupied_offset)
 

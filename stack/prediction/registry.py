@@ -1,10 +1,14 @@
 """The model registry: trained U-Nets by id, for the runtime, the CLI and the server.
 
-A model is a checkpoint ``<id>.pt`` plus metadata ``<id>.json`` in ``$PREDNAV_HOME/models``
-(default ``./prednav-data/models``), or the shipped model in ``stack/prediction/models/``
-(``zero-shot`` names it). The JSON repeats the architecture and training summary and records
-the checkpoint's sha256; loading checks the file exists, hashes to that sha256, loads, and that
-its stored config matches the JSON and the windows the caller asks for. Each failure is a
+A model is a checkpoint ``<id>.pt`` plus metadata ``<id>.json`` in ``HOME/models`` of the data
+dir the caller passes (``home``), or the shipped model in ``stack/prediction/models/``
+(``zero-shot`` names it). Nothing here reads the environment: the CLI (``--home`` /
+``PREDNAV_HOME``) and the server (``Settings.home``) resolve the data dir once and pass it down;
+``home=None`` means "no data dir", i.e. the shipped models only.
+
+The JSON repeats the architecture and training summary and records the checkpoint's sha256;
+loading checks the file exists, hashes to that sha256, loads, and that its stored config
+matches the JSON and the windows the caller asks for. Each failure is a
 ``ModelError`` that names the file and the reason; an id that is not registered is an
 ``UnknownNameError`` listing the registered ids.
 """
@@ -12,18 +16,19 @@ its stored config matches the JSON and the windows the caller asks for. Each fai
 from __future__ import annotations
 
 import json
-import os
 import re
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from stack.core import ModelError, UnknownNameError
+from stack.core import ConfigError, ModelError, UnknownNameError
 from stack.core.config import SubmapConfig
 from stack.prediction.checkpoint import file_sha256, load_checkpoint
 from stack.prediction.unet import UNet
 
-SHIPPED_DIR = Path(__file__).resolve().parent / "models"
+# Package data of stack.prediction (a wheel install ships it too), read through importlib.resources.
+SHIPPED_DIR = Path(str(resources.files("stack.prediction") / "models")).resolve()
 SHIPPED_ID = "unet-w0125-shipped"
 ZERO_SHOT = "zero-shot"
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
@@ -55,14 +60,21 @@ class ModelInfo:
                 "eval": self.meta.get("eval", {})}
 
 
-def prednav_home(home: Path | None = None) -> Path:
-    """``home``, else $PREDNAV_HOME, else ./prednav-data."""
-    return Path(home) if home is not None else Path(os.environ.get("PREDNAV_HOME", "prednav-data"))
+def prednav_home(home: Path | None) -> Path:
+    """The data dir ``home``; ConfigError for None, where a caller must write into a data dir."""
+    if home is None:
+        raise ConfigError("no data dir given: pass home (prednav --home DIR, or PREDNAV_HOME)")
+    return Path(home)
 
 
-def models_dir(home: Path | None = None) -> Path:
-    """Where trained models live: $PREDNAV_HOME/models."""
+def models_dir(home: Path | None) -> Path:
+    """Where trained models of data dir ``home`` live: HOME/models (ConfigError for None)."""
     return prednav_home(home) / "models"
+
+
+def _search_dirs(home: Path | None) -> list[tuple[Path, bool]]:
+    """(directory, shipped) pairs in lookup order: the shipped models first, then HOME/models."""
+    return [(SHIPPED_DIR, True)] + ([(Path(home) / "models", False)] if home is not None else [])
 
 
 def check_id(model_id: str) -> str:
@@ -74,13 +86,13 @@ def check_id(model_id: str) -> str:
 
 
 def list_models(home: Path | None = None) -> list[ModelInfo]:
-    """The shipped model(s) and every model in $PREDNAV_HOME/models, sorted by id.
+    """The shipped model(s) and every model in HOME/models (None: shipped only), sorted by id.
 
     A metadata file that cannot be read is skipped here (listing must not fail); loading that
     id raises the ModelError.
     """
     found: dict[str, ModelInfo] = {}
-    for d, shipped in ((SHIPPED_DIR, True), (models_dir(home), False)):
+    for d, shipped in _search_dirs(home):
         for js in sorted(d.glob("*.json")) if d.is_dir() else ():
             try:
                 found.setdefault(js.stem, _info(js, shipped))
@@ -90,10 +102,11 @@ def list_models(home: Path | None = None) -> list[ModelInfo]:
 
 
 def resolve(model: str, home: Path | None = None) -> ModelInfo:
-    """The registered model ``model`` ("zero-shot" = the shipped one), or a checkpoint path."""
+    """The registered model ``model`` ("zero-shot" = the shipped one) of data dir ``home``
+    (None: shipped only), or a checkpoint path."""
     if model == ZERO_SHOT:
         model = SHIPPED_ID
-    for d, shipped in ((SHIPPED_DIR, True), (models_dir(home), False)):
+    for d, shipped in _search_dirs(home):
         js = d / f"{model}.json"
         if js.is_file():
             return _info(js, shipped)
@@ -107,7 +120,7 @@ def resolve(model: str, home: Path | None = None) -> ModelInfo:
 
 def load_model(model: str | ModelInfo, home: Path | None = None,
                submap: SubmapConfig | None = None) -> tuple[UNet, ModelInfo]:
-    """The network of ``model`` (eval mode) and its registry entry, after every check."""
+    """The network of ``model`` (eval mode) in data dir ``home`` and its registry entry, after every check."""
     info = model if isinstance(model, ModelInfo) else resolve(model, home)
     if not info.path.is_file():
         raise ModelError(f"model {info.id!r}: checkpoint {info.path} is missing")
@@ -130,7 +143,10 @@ def load_model(model: str | ModelInfo, home: Path | None = None,
 
 
 def register(checkpoint: Path, model_id: str, meta: dict[str, Any], home: Path | None = None) -> ModelInfo:
-    """Write ``<id>.json`` next to ``checkpoint`` (which must already be in the models dir)."""
+    """Write ``<id>.json`` next to ``checkpoint`` (which must already be in the models dir).
+
+    ``home`` is accepted for symmetry with the other calls; the checkpoint's folder decides.
+    """
     check_id(model_id)
     doc = {**meta, "id": model_id, "file": checkpoint.name, "sha256": file_sha256(checkpoint)}
     js = checkpoint.with_suffix(".json")

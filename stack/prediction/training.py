@@ -187,7 +187,8 @@ def train_model(data_dirs: Sequence[Path], model_id: str, *, prediction: Predict
         pcfg = prediction_config(base_info.meta["model"], pcfg)
     else:
         net = UNet(pcfg)
-    net = net.to(memory_format=torch.channels_last)
+    # torch's stubs lack Module.to's memory_format overload (it is supported at runtime)
+    net = net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     counts = data.class_counts()
     weights = loss_weights(train.loss, counts, pcfg.cb_beta, pcfg.occupied_weight)
     out = models_dir(home) / f"{model_id}.pt"

@@ -48,7 +48,7 @@ import torch
 from torch import nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from stack.core import ConfigError
+from stack.core import ConfigError, ModelError
 from stack.core.config import PredictionConfig
 
 N_CLASSES = 3  # channel / class index: 0 occupied, 1 free, 2 unknown
@@ -136,7 +136,7 @@ class UNet(nn.Module):
             i0, i1, o0, o1 = bands[k] if bands else (0, None, 0, None)
             x = x[:, :, i0:i1, i0:i1] if k == 0 else torch.cat([x, skips.pop()[:, :, i0:i1, i0:i1]], dim=1)
             x = layer(x)
-            if bands:
+            if o1 is not None:  # a band (o1 is None only without bands)
                 x = x[:, :, o0 - 2 * i0:o1 - 2 * i0, o0 - 2 * i0:o1 - 2 * i0]
         return x
 
@@ -183,6 +183,8 @@ def fold_batch_norm(net: UNet) -> UNet:
     for layer in (*folded.down, *folded.up):
         if isinstance(layer, nn.Sequential) and isinstance(layer[1], nn.BatchNorm2d):
             conv = layer[0]
+            if not isinstance(conv, (nn.Conv2d, nn.ConvTranspose2d)):
+                raise ModelError(f"fold_batch_norm: a batch norm follows a {type(conv).__name__}, not a convolution")
             layer[0] = fuse_conv_bn_eval(conv, layer[1], transpose=isinstance(conv, nn.ConvTranspose2d))
             layer[1] = nn.Identity()
     return folded

@@ -1,382 +1,362 @@
-"""The autonomy loop in simulated time with real latencies (DESIGN.md, 'Pipeline').
+"""The autonomy loop: one loop for the simulated car and the real one (DESIGN.md, 'Pipeline').
 
-Events, each on its own clock: physics at ``physics_hz`` (>= 200 Hz), depth frames at the camera
-rate, map publication at ~3 Hz, replanning every control interval (0.2 s), tracking at 50 Hz.
-A stage's output is used only from the moment the real system would have it: a map published
-at t (and its prediction) from t + its compute time, a plan started at t from t + its compute
-time — measured here (times ``compute_scale``) or fixed budgets (``LoopConfig.latency``).
-Hiding this latency would hide the paper's effect: at 4 m/s the car moves 0.8 m per interval.
+Stages and rates as in the paper (Katyal et al., Sec. IV-B-3): maps arrive at ~3 Hz and are
+predicted on (MapPredictor) into the planning map; every control interval (0.2 s) the
+ControlCycle replans from the latest state on the latest planning map; the tracker follows the
+active TVLQR gains at 50 Hz. A stage's output is used only from the moment the real system would
+have it: hiding that latency would hide the paper's effect (at 4 m/s the car moves 0.8 m per
+interval). The replan / track / controls / planner-failure / goal / timeout logic is written once,
+here; what differs between the simulator and the car comes in through two seams:
+
+- the **clock** (timebase and executor): ``SimClock`` (stack/runtime/simulated.py) steps the
+  physics to the next event and runs prediction and planning synchronously, using each result
+  from t + its latency (LatencyRecorder: measured compute time x ``compute_scale``, or fixed
+  budgets, ``LoopConfig.latency``); ``WallClock`` (stack/runtime/onboard.py) sleeps to the next
+  50 Hz tick and runs prediction and planning on a background thread, using each result as soon
+  as it is ready (real latency is real), and writes telemetry off the 50 Hz thread.
+- the **platform**: where maps and poses come from (simulated sensing: depth camera, gradient
+  filter, OccupancyMapper, odometry; or the external mapper's MapSource), the vehicle (SimVehicle;
+  VescVehicle behind the CommandMux and the Watchdog), safety (brake while ``Controls.estop``; the
+  mux's e-stop latch and safety source), and the outcome checks that need the ground truth
+  (collision and clearance in simulation; on the car the operator judges success or collision,
+  so a trial that ends normally has outcome None).
+
+Telemetry, metrics and LiveStatus publishing are one TrialRecorder's (stack/runtime/recorder.py).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
-from stack.core import UNKNOWN, DriveCommand, OccupancyGrid, OdometryReading, Pose2D, State
+from stack.core import DriveCommand, OccupancyGrid, Pose2D, State
 from stack.core.config import StackConfig
 from stack.core.interfaces import MapPredictor
-from stack.perception.depth_filter import filter_depth
-from stack.perception.mapper import OccupancyMapper
 from stack.runtime.control_cycle import ControlCycle, CycleResult
 from stack.runtime.latency import LatencyRecorder
-from stack.runtime.outcome import Outcome, TrialMetrics, TrialResult
-from stack.runtime.telemetry import TelemetryWriter, encode_grid
-from stack.sim.depth_camera import DepthCamera, camera_pose
-from stack.sim.odometry import Odometry
-from stack.sim.sim_vehicle import SimVehicle
-from stack.world.world import World
+from stack.runtime.outcome import Outcome, TrialMetrics
+from stack.runtime.recorder import BRAKE, LiveStatus, MapUpdate, TrialRecorder
+
+__all__ = ["AutonomyLoop", "Clock", "Controls", "Ending", "LiveStatus", "MapUpdate", "Platform", "Sighting",
+           "Stage"]
 
 log = logging.getLogger(__name__)
 
-BRAKE = DriveCommand(0.0, 0.0, brake=True)
-
-
-@dataclass(frozen=True, slots=True)
-class LiveStatus:
-    """A snapshot for observers (the server's stream, the viser view), sent every replan."""
-
-    t_s: float
-    pose: Pose2D
-    speed_mps: float
-    v_max: float
-    goal_xy: tuple[float, float]
-    distance_to_goal_m: float
-    observed_map: OccupancyGrid | None  # the latest map the planner has (None before the first)
-    planning_map: OccupancyGrid | None
-    cycle: CycleResult | None  # the latest replan (RRT path, smoothed path, DT trajectory)
-    stage_ms: dict[str, float]  # latest compute time per stage
-    steer_rad: float = 0.0  # the car's steering angle delta [rad]
-    command: DriveCommand = BRAKE  # the latest 50 Hz command sent to the car
+EPS_S = 1e-9  # an event due within this of now is due now
 
 
 class Controls:
     """Commands other threads give a running loop (plain attribute writes, atomic under the GIL).
 
-    ``estop`` is read at every tracking tick (50 Hz): the car brakes and stays braked while it is
-    set (latched by whoever sets it). ``abort`` ends the trial. ``v_max`` and ``goal_xy`` are taken
-    at the next replan and cleared.
+    ``estop``: the car brakes and stays braked while it is set (latched by whoever sets it); in
+    simulation the tracking tick (50 Hz) reads it, on the car the watchdog mirrors it into the
+    mux's e-stop latch (SafetyConfig.watchdog_period_s). ``abort`` ends the trial as aborted.
+    ``end`` ends it normally: on the car the operator then judges its outcome (None); a simulated
+    trial ends as aborted. Both are read at every replan and tracking tick. ``v_max`` and
+    ``goal_xy`` are taken at the next replan and cleared.
     """
 
     def __init__(self) -> None:
         self.abort = False
         self.estop = False
+        self.end = False
         self.v_max: float | None = None
         self.goal_xy: tuple[float, float] | None = None
 
 
-class AutonomyLoop:
-    """One simulated trial: world, sensors, mapping, prediction, planning, control, physics."""
+@dataclass(frozen=True, slots=True)
+class Ending:
+    """How the loop ended. ``outcome`` None: for the operator to judge (the real car)."""
 
-    def __init__(self, world: World, *, v_max: float, predictor: MapPredictor, config: StackConfig,
-                 seed: int, timeout_s: float, telemetry: TelemetryWriter | None = None,
-                 controls: Controls | None = None,
-                 observer: Callable[[LiveStatus], None] | None = None, pace: float = 0.0) -> None:
-        """``pace`` 0 runs as fast as the CPU allows; 1.0 in real time (0.5: half speed)."""
-        self.world = world
-        self.pace = pace
-        self.cfg = config
-        self.v_max = v_max
-        self.goal_xy = (world.goal.x, world.goal.y)
-        self.predictor = predictor
-        self.timeout_s = timeout_s
-        self.rng = np.random.default_rng(seed)
-        self.telemetry = telemetry
-        self.controls = controls or Controls()
-        self.observer = observer
+    outcome: Outcome | None
+    message: str = ""
+    time_to_goal_s: float | None = None  # set when the goal was reached
+
+
+@dataclass(frozen=True, slots=True)
+class Sighting:
+    """A new observed map from the platform's sensing, to be predicted on."""
+
+    grid: OccupancyGrid  # the observed map, in the frame poses are given in
+    pose_world: Pose2D  # the car's estimated pose when it arrived (the prediction's window centre)
+    stamp_s: float  # when it was made: the publish time, or the external mapper's header stamp [s]
+    available_s: float  # loop time from which it exists for the loop (after the mapping latency) [s]
+
+
+class _Timed(Protocol):
+    @property
+    def compute_s(self) -> float: ...
+
+
+T = TypeVar("T", bound=_Timed)
+
+
+class Stage(Protocol[T]):
+    """Where a stage's work runs and when its output becomes usable (the clock's executor)."""
+
+    def submit(self, t: float, work: Callable[[], T | None], done: Callable[[T], None] | None = None) -> None:
+        """Run ``work`` for loop time ``t``; ``done`` gets its output on the loop's thread once it exists."""
+        ...
+
+    def ready(self, t: float) -> list[T]:
+        """The outputs usable from loop time ``t`` on, oldest first (each is returned once)."""
+        ...
+
+    def next_s(self) -> float:
+        """When the next output becomes usable (inf: unknown or none pending)."""
+        ...
+
+
+class Clock(Protocol):
+    """The timebase and executor of the loop (SimClock, WallClock)."""
+
+    pace: float  # simulated seconds per wall second (0: as fast as the CPU allows)
+
+    def start(self) -> None: ...
+
+    def now(self) -> float:
+        """Loop time since start [s]."""
+        ...
+
+    def stage(self, name: str, budget_s: float, latency: LatencyRecorder) -> Stage[Any]:
+        """An executor for stage ``name`` (its latency budget and where its compute times go)."""
+        ...
+
+    def post(self, work: Callable[[], None]) -> None:
+        """Run output work (telemetry, observer) in order, off the control path where there is one."""
+        ...
+
+    def advance(self, t_next: float) -> None:
+        """Let time pass until loop time ``t_next`` (at least one physics step in simulation)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class _Summarised(Protocol):
+    def summary(self) -> dict[str, object]: ...
+
+
+R = TypeVar("R", bound=_Summarised, covariant=True)
+
+
+class Platform(Protocol[R]):
+    """Sensing, vehicle, safety and the truth checks of one kind of car (SimPlatform, CarPlatform)."""
+
+    def start(self) -> None: ...
+
+    def close(self) -> None:
+        """The trial ended: leave the car braked."""
+        ...
+
+    def sense(self, t: float) -> Sighting | None:
+        """Sensing due at loop time ``t``; a new observed map, if one came."""
+        ...
+
+    def next_event_s(self) -> float:
+        """Loop time of the next sensing event (inf: sensing runs by itself)."""
+        ...
+
+    def state(self, t: float) -> State | None:
+        """The controller's view of the car at ``t`` (estimated pose, wheel speed, steering); None while stale."""
+        ...
+
+    def truth(self) -> State | None:
+        """What metrics and the goal check measure: the simulator's ground truth; on the car the estimate."""
+        ...
+
+    def clearance_m(self, truth: State, observed: OccupancyGrid | None) -> float | None:
+        """The car's clearance to obstacles now, if measured this tick [m]."""
+        ...
+
+    def held(self) -> bool:
+        """Whether safety holds the car braked (e-stop, watchdog)."""
+        ...
+
+    def send(self, command: DriveCommand, v_max: float) -> DriveCommand:
+        """Command the car (capped at ``v_max``); returns what the car was sent."""
+        ...
+
+    def check(self, t: float) -> Ending | None:
+        """An ending the platform sees (collision; watchdog trip, lost mapper), or None."""
+        ...
+
+    def judge(self, goal_reached: bool, t: float) -> Ending:
+        """The ending of a trial that ended normally: at the goal, or ended by the operator."""
+        ...
+
+    def result(self, ending: Ending, metrics: TrialMetrics, model: str, log_path: str | None) -> R:
+        """The trial's result as its entry point reports it (TrialResult, HardwareTrialResult)."""
+        ...
+
+
+class AutonomyLoop(Generic[R]):
+    """One trial: maps -> prediction -> planning -> tracking -> vehicle, until an ending."""
+
+    def __init__(self, platform: Platform[R], clock: Clock, recorder: TrialRecorder, *, predictor: MapPredictor,
+                 config: StackConfig, planner_rng: np.random.Generator, v_max: float,
+                 goal_xy: tuple[float, float], timeout_s: float, controls: Controls) -> None:
+        self.platform, self.clock, self.recorder = platform, clock, recorder
+        self.predictor, self.cfg, self.controls = predictor, config, controls
+        self.v_max, self.goal_xy, self.timeout_s = v_max, goal_xy, timeout_s
+        self.cycle = ControlCycle(config, planner_rng)
         loop = config.loop
-        self.vehicle = SimVehicle(world.grid, vehicle=config.vehicle, single_track=config.single_track,
-                                  physics_hz=loop.physics_hz, pose=world.start)
-        self.camera = DepthCamera(world.grid, config.camera)
-        self.odometry = Odometry(config.odometry, np.random.default_rng(seed + 1))
-        g = world.grid
-        corners = g.cell_to_world(np.array([0, g.height - 1]), np.array([0, g.width - 1]))
-        x0, y0 = corners.min(axis=0) - config.mapper.margin_m
-        x1, y1 = corners.max(axis=0) + config.mapper.margin_m
-        self.mapper = OccupancyMapper(config.mapper, bounds_xy=(x0, y0, x1, y1))
-        self.cycle = ControlCycle(config, np.random.default_rng(seed + 2))
-        self.latency = LatencyRecorder(loop.latency, loop.compute_scale)
+        self.maps: Stage[MapUpdate] = clock.stage("predict", loop.predict_budget_s, recorder.latency)
+        self.plans: Stage[CycleResult] = clock.stage("plan_cycle", loop.plan_budget_s, recorder.latency)
+        self.observed: OccupancyGrid | None = None  # the latest map the planner has
+        self.planning: OccupancyGrid | None = None  # ... and its planning map (after prediction)
+        self.active: CycleResult | None = None  # the plan being tracked
+        self.command = BRAKE  # the latest command sent to the car
+        self._no_plan_since: float | None = 0.0  # no usable plan since then (None: there is one)
 
-    # ------------------------------------------------------------------ the loop
-
-    def run(self) -> TrialResult:
-        """Run until success, collision, timeout, planner failure, abort or error."""
+    def run(self) -> R:
+        """Run until an ending; errors of a stage end the trial as error (traceback in the message)."""
         wall0 = time.perf_counter()
+        self.clock.start()
         try:
-            outcome, message = self._run()
-        except Exception:  # a stage raised: the trial ends as error, with the traceback logged
-            outcome, message = Outcome.ERROR, traceback.format_exc()
-            log.error("trial error:\n%s", message)
-        metrics = self._metrics(time.perf_counter() - wall0)
-        result = TrialResult(outcome, metrics, self.predictor.name,
-                             str(self.telemetry.path) if self.telemetry else None, message)
-        if self.telemetry is not None:
-            self.telemetry.write("result", self.vehicle.time_s, **result.summary())
-            self.telemetry.flush()
+            try:
+                self.platform.start()
+                ending = self._run()
+            except Exception:
+                ending = Ending(Outcome.ERROR, traceback.format_exc())
+                log.error("trial error:\n%s", ending.message)
+            finally:
+                self.platform.close()
+            metrics = self.recorder.metrics(duration_s=self.clock.now(), wall_s=time.perf_counter() - wall0,
+                                            recoveries=self.cycle.recoveries, time_to_goal_s=ending.time_to_goal_s)
+            result = self.platform.result(ending, metrics, self.predictor.name, self.recorder.log_path)
+            self.recorder.result(self.clock.now(), result.summary())
+        finally:
+            self.clock.close()
         return result
 
-    def _run(self) -> tuple[Outcome, str]:
-        cfg, loop = self.cfg, self.cfg.loop
-        h = 1.0 / loop.physics_hz
-        track_dt = 1.0 / cfg.tvlqr.rate_hz
-        cam_dt = 1.0 / cfg.camera.rate_hz
-        map_dt = 1.0 / cfg.mapper.rate_hz
-        plan_dt = loop.control_interval_s
-        wall0 = time.perf_counter()
-        wall_deadline = wall0 + loop.wall_timeout_factor * self.timeout_s / min(self.pace or 1.0, 1.0) + 60.0
-        t_cam = t_map = t_plan = t_track = 0.0
-        pending_maps: list[tuple[float, OccupancyGrid, OccupancyGrid]] = []  # (ready_at, obs, plan)
-        pending_plans: list[tuple[float, CycleResult]] = []
-        self._observed: OccupancyGrid | None = None
-        self._planning: OccupancyGrid | None = None
-        self._active: CycleResult | None = None
-        self._latest: CycleResult | None = None
-        self._odo: OdometryReading | None = None
-        self._init_metrics()
-        self._initial_scan()
-        no_plan_since: float | None = 0.0
-        command = self._command = BRAKE
-        self.vehicle.send(command)
+    def _run(self) -> Ending:
+        loop = self.cfg.loop
+        track_dt, plan_dt = 1.0 / self.cfg.tvlqr.rate_hz, loop.control_interval_s
+        wall_deadline = (time.perf_counter() + 60.0
+                         + loop.wall_timeout_factor * self.timeout_s / min(self.clock.pace or 1.0, 1.0))
+        t_plan = t_track = 0.0
         while True:
-            t = self.vehicle.time_s
-            # ----- sensing and mapping
-            if t >= t_cam - 1e-9:
-                odo = self._odometry(t)
-                t0 = time.perf_counter()
-                frame = self.camera.render(self.vehicle.pose(), t, self.rng)
-                # The mapper places the frame where odometry believes the camera is.
-                frame = replace(frame, pose_world=camera_pose(odo.pose_world, cfg.camera))
-                t1 = time.perf_counter()
-                self.mapper.integrate(filter_depth(frame, cfg.depth_filter))
-                self.latency.record("depth_render", t1 - t0)
-                self.latency.record("map_integrate", time.perf_counter() - t1)
-                t_cam += cam_dt
-            if t >= t_map - 1e-9:
-                odo_pose = self._odometry(t).pose_world
-                t0 = time.perf_counter()
-                observed = self.mapper.publish(t)
-                t1 = time.perf_counter()
-                prediction = self.predictor.predict(observed, odo_pose)
-                t2 = time.perf_counter()
-                ready = t + self.latency.delay("map_publish", t1 - t0, loop.map_budget_s) \
-                    + self.latency.delay("predict", t2 - t1, loop.predict_budget_s)
-                pending_maps.append((ready, observed, prediction.planning_map))
-                t_map += map_dt
-            while pending_maps and pending_maps[0][0] <= t + 1e-9:
-                _, self._observed, self._planning = pending_maps.pop(0)
-                self._log_map(t)
+            t = self.clock.now()
+            # ----- sensing, mapping and prediction (~3 Hz)
+            sighting = self.platform.sense(t)
+            if sighting is not None:
+                self.maps.submit(sighting.available_s, functools.partial(self._predict, sighting))
+            for update in self.maps.ready(t):
+                self.observed, self.planning = update.observed, update.planning
+                self.recorder.map(t, update)
             # ----- replanning (5 Hz)
-            if t >= t_plan - 1e-9:
-                t_plan += plan_dt
-                self._apply_controls()
-                if self.controls.abort:
-                    return Outcome.ABORTED, "aborted by request"
-                if self._planning is not None:
-                    state = self._state_estimate(t)
-                    result = self.cycle.run(self._planning, state, self.goal_xy, self.v_max, t)
-                    self._record_cycle(result)
-                    pending_plans.append((t + self.latency.delay("plan_cycle", result.compute_s,
-                                                                 loop.plan_budget_s), result))
-                self._publish_status(t)
-            while pending_plans and pending_plans[0][0] <= t + 1e-9:
-                _, ready = pending_plans.pop(0)
-                if ready.gains is not None:  # a new plan, or the braking fallback of a failed one
-                    self._active = ready
-                if ready.ok:
-                    no_plan_since = None
-                elif no_plan_since is None:
-                    no_plan_since = t
+            if t >= t_plan - EPS_S:
+                t_plan = max(t_plan + plan_dt, t)  # late (the car): no burst of catch-up ticks
+                self._apply_controls(t)
+                if (ending := self._requested(t)) is not None:
+                    return ending
+                self._replan(t)
+                self._publish(t)
+            for plan in self.plans.ready(t):
+                if plan.gains is not None:  # a new plan, or the braking fallback of a failed one
+                    self.active = plan
+                if plan.ok:
+                    self._no_plan_since = None
+                elif self._no_plan_since is None:
+                    self._no_plan_since = t
             # ----- tracking (50 Hz)
-            if t >= t_track - 1e-9:
-                t_track += track_dt
-                if self.controls.abort:
-                    return Outcome.ABORTED, "aborted by request"
-                state = self._state_estimate(t)
-                if self.controls.estop or self._active is None:
-                    command = BRAKE
-                else:
-                    recoveries = self.cycle.recoveries
-                    command = self.cycle.track(self._active, state, t, self.v_max)
-                    if self.cycle.recoveries != recoveries:
-                        self._event("recovery", attempt=self.cycle.recoveries, x=state.x, y=state.y)
-                    if self.cycle.recovery.active and no_plan_since is not None:
-                        no_plan_since = t  # the planner gets its full time after a manoeuvre
-                    self._sample_tracking(t)
-                self.vehicle.send(command)
-                self._command = command
-                self._sample_metrics(t, command)
+            if t >= t_track - EPS_S:
+                t_track = max(t_track + track_dt, t)
+                if (ending := self._requested(t)) is not None:
+                    return ending
+                self._track(t)
             # ----- outcome checks
-            if self.vehicle.collided:
-                return Outcome.COLLISION, f"collision at t={self.vehicle.collision_time_s:.2f} s"
-            pose = self.vehicle.pose()
-            if math.hypot(pose.x - self.goal_xy[0], pose.y - self.goal_xy[1]) <= loop.goal_tolerance_m:
-                self._time_to_goal = t
-                return Outcome.SUCCESS, ""
-            if t >= self.timeout_s:
-                return Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s"
-            if (no_plan_since is not None and t - no_plan_since >= loop.planner_failure_s
-                    and abs(self.vehicle.state().v) < 0.1):
-                return Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s"
-            if time.perf_counter() > wall_deadline:
-                return Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs"
-            # ----- physics up to the next event
-            t_next = min(t_cam, t_map, t_plan, t_track,
-                         pending_maps[0][0] if pending_maps else math.inf,
-                         pending_plans[0][0] if pending_plans else math.inf)
-            self.vehicle.step(max(t_next - t, h))
-            if self.pace > 0:  # real-time mode: simulated time never runs ahead of the wall clock
-                ahead = self.vehicle.time_s / self.pace - (time.perf_counter() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
+            if (ending := self._check(t, wall_deadline)) is not None:
+                return ending
+            self.clock.advance(min(self.platform.next_event_s(), t_plan, t_track, self.maps.next_s(),
+                                   self.plans.next_s()))
 
-    # ------------------------------------------------------------------ helpers
+    # ------------------------------------------------------------------ the stages
 
-    def _initial_scan(self) -> None:
-        """Depth frames all around the start pose before t = 0 (LoopConfig.initial_scan_frames)."""
-        n = self.cfg.loop.initial_scan_frames
-        p = self.vehicle.pose()
-        for k in range(n):
-            pose = Pose2D(p.x, p.y, p.yaw + 2.0 * math.pi * k / n)
-            frame = self.camera.render(pose, 0.0, self.rng)
-            self.mapper.integrate(filter_depth(frame, self.cfg.depth_filter))
+    def _predict(self, sighting: Sighting) -> MapUpdate:
+        t0 = time.perf_counter()
+        prediction = self.predictor.predict(sighting.grid, sighting.pose_world)
+        return MapUpdate(sighting.grid, prediction.planning_map, sighting.stamp_s, time.perf_counter() - t0)
 
-    def _odometry(self, t: float) -> OdometryReading:
-        """The odometry reading at loop time t, read once however many stages ask at t."""
-        if self._odo is None or self._odo.stamp_s != t:
-            self._odo = self.odometry.read(self.vehicle.pose(), self.vehicle.state().v,
-                                           self.vehicle.yaw_rate, t)
-        return self._odo
+    def _replan(self, t: float) -> None:
+        """Plan on the latest planning map (none yet: no plan) from the state when the planner starts."""
+        observed, planning, goal_xy, v_max = self.observed, self.planning, self.goal_xy, self.v_max
+        if planning is None:
+            return
 
-    def _state_estimate(self, t: float) -> State:
-        """The controller's view of the car: odometry pose, wheel speed and the steering angle."""
-        odo = self._odometry(t)
-        p = odo.pose_world
-        return State(p.x, p.y, odo.v, p.yaw, self.vehicle.state().delta)
+        def work() -> CycleResult | None:
+            t0 = self.clock.now()
+            state = self.platform.state(t0)
+            return None if state is None else self.cycle.run(planning, state, goal_xy, v_max, t0)
 
-    def _apply_controls(self) -> None:
+        self.plans.submit(t, work, lambda result: self.recorder.cycle(result, observed, planning))
+
+    def _track(self, t: float) -> None:
+        """One 50 Hz tick: the command along the active gains (a brake without them), sent; metrics."""
+        state = self.platform.state(t)
+        truth = self.platform.truth()
+        if self.platform.held() or state is None or self.active is None:
+            self.cycle.tracker.reset()
+            command = DriveCommand(0.0, self.command.steering_rad, brake=True)
+        else:
+            recoveries = self.cycle.recoveries
+            command = self.cycle.track(self.active, state, t, self.v_max)
+            if self.cycle.recoveries != recoveries:
+                self.recorder.event(t, "recovery", attempt=self.cycle.recoveries, x=state.x, y=state.y)
+            if self.cycle.recovery.active and self._no_plan_since is not None:
+                self._no_plan_since = t  # the planner gets its full time after a manoeuvre
+            if truth is not None:
+                self.recorder.tracking(t, truth, self.active)
+        self.command = self.platform.send(command, self.v_max)
+        if truth is not None:
+            self.recorder.sample(t, truth, self.command, self.platform.clearance_m(truth, self.observed))
+
+    # ------------------------------------------------------------------ controls and endings
+
+    def _apply_controls(self, t: float) -> None:
         c = self.controls
         if c.v_max is not None:
-            self.v_max, c.v_max = c.v_max, None
-            self._event("v_max", v_max=self.v_max)
+            self.v_max, c.v_max = float(c.v_max), None
+            self.recorder.event(t, "v_max", v_max=self.v_max)
         if c.goal_xy is not None:
-            self.goal_xy, c.goal_xy = c.goal_xy, None
-            self._event("goal", goal=list(self.goal_xy))
+            self.goal_xy, c.goal_xy = (float(c.goal_xy[0]), float(c.goal_xy[1])), None
+            self.recorder.event(t, "goal", goal=list(self.goal_xy))
 
-    def _event(self, what: str, **fields: object) -> None:
-        if self.telemetry is not None:
-            self.telemetry.write("event", self.vehicle.time_s, what=what, **fields)
+    def _requested(self, t: float) -> Ending | None:
+        if self.controls.abort:
+            return Ending(Outcome.ABORTED, "aborted by request")
+        if self.controls.end:
+            return self.platform.judge(False, t)
+        return None
 
-    def _log_map(self, t: float) -> None:
-        if self.telemetry is None or self._observed is None:
-            return
-        self.telemetry.write("map", t, grid=encode_grid(self._observed))
-        if self._planning is not None and self._planning is not self._observed:
-            self.telemetry.write("prediction", t, grid=encode_grid(self._planning))
+    def _check(self, t: float, wall_deadline: float) -> Ending | None:
+        loop = self.cfg.loop
+        if (ending := self.platform.check(t)) is not None:
+            return ending
+        truth = self.platform.truth()
+        if truth is not None and math.hypot(truth.x - self.goal_xy[0],
+                                            truth.y - self.goal_xy[1]) <= loop.goal_tolerance_m:
+            return self.platform.judge(True, t)
+        if t >= self.timeout_s:
+            return Ending(Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s")
+        if (self._no_plan_since is not None and t - self._no_plan_since >= loop.planner_failure_s
+                and abs(truth.v if truth is not None else 0.0) < 0.1):
+            return Ending(Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s")
+        if time.perf_counter() > wall_deadline:
+            return Ending(Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs")
+        return None
 
-    def _record_cycle(self, result: CycleResult) -> None:
-        self._latest = result
-        self._replans += 1
-        if not result.ok:
-            self._plan_failures += 1
-        for name, sec in result.stage_s.items():
-            self.latency.record(name, sec)
-        self.latency.record("plan_cycle", result.compute_s)
-        if result.trajectory is not None and self._observed is not None:
-            knots = result.trajectory.states[:, :2]
-            obs = self._observed.values_at(knots, outside=UNKNOWN)
-            self._knots_total += len(knots)
-            self._knots_unknown += int(np.count_nonzero(obs == UNKNOWN))
-            if self._planning is not None and self._planning is not self._observed:
-                plan = self._planning.values_at(knots, outside=UNKNOWN)
-                self._knots_predicted += int(np.count_nonzero((obs == UNKNOWN) & (plan != UNKNOWN)))
-        if self.telemetry is not None:
-            self.telemetry.write("plan", result.t0_s, **result.log_fields())
-            self.telemetry.flush()
-
-    def _publish_status(self, t: float) -> None:
-        if self.observer is None:
-            return
-        pose = self.vehicle.pose()
-        self.observer(LiveStatus(
-            t_s=t, pose=pose, speed_mps=self.vehicle.state().v, v_max=self.v_max, goal_xy=self.goal_xy,
-            distance_to_goal_m=math.hypot(pose.x - self.goal_xy[0], pose.y - self.goal_xy[1]),
-            observed_map=self._observed, planning_map=self._planning, cycle=self._latest,
-            stage_ms={k: 1e3 * v for k, v in self.latency.latest().items()},
-            steer_rad=self.vehicle.state().delta, command=self._command))
-
-    # ------------------------------------------------------------------ metrics
-
-    def _init_metrics(self) -> None:
-        self._replans = self._plan_failures = 0
-        self._knots_total = self._knots_unknown = self._knots_predicted = 0
-        self._time_to_goal: float | None = None
-        self._dist = 0.0
-        self._speed_sum = 0.0
-        self._samples = 0
-        self._max_speed = 0.0
-        self._min_clear = math.inf
-        self._last_xy: tuple[float, float] | None = None
-        self._pose_buf: list[list[float]] = []
-        self._track_err_sum = self._track_err_max = 0.0
-        self._track_err_n = 0
-
-    def _sample_metrics(self, t: float, command: DriveCommand) -> None:
-        pose = self.vehicle.pose()
-        v = self.vehicle.state().v
-        if self._last_xy is not None:
-            self._dist += math.hypot(pose.x - self._last_xy[0], pose.y - self._last_xy[1])
-        self._last_xy = (pose.x, pose.y)
-        self._speed_sum += v
-        self._samples += 1
-        self._max_speed = max(self._max_speed, v)
-        self._min_clear = min(self._min_clear, self.vehicle.clearance_m())
-        if self.telemetry is not None:
-            st = self.vehicle.state()
-            self._pose_buf.append([round(t, 3), round(pose.x, 3), round(pose.y, 3), round(pose.yaw, 4),
-                                   round(v, 3), round(st.delta, 4), round(command.speed_mps, 3),
-                                   round(command.steering_rad, 4), int(command.brake)])
-            if len(self._pose_buf) >= 10:
-                self._flush_poses()
-
-    def _sample_tracking(self, t: float) -> None:
-        """Position error of the true rear axle to the active reference at time t."""
-        gains = self._active.gains if self._active is not None else None
-        if gains is None or not self._active.ok or t > gains.times[-1]:
-            return
-        j = max(int(np.searchsorted(gains.times, t, side="right")) - 1, 0)
-        pose = self.vehicle.pose()
-        err = math.hypot(pose.x - gains.x_ref[j, 0], pose.y - gains.x_ref[j, 1])
-        self._track_err_sum += err
-        self._track_err_n += 1
-        self._track_err_max = max(self._track_err_max, err)
-
-    def _flush_poses(self) -> None:
-        if self.telemetry is not None and self._pose_buf:
-            self.telemetry.write("poses", self._pose_buf[0][0], rows=self._pose_buf)
-            self._pose_buf = []
-
-    def _metrics(self, wall_s: float) -> TrialMetrics:
-        self._flush_poses()
-        return TrialMetrics(
-            time_to_goal_s=self._time_to_goal,
-            duration_s=self.vehicle.time_s,
-            path_length_m=self._dist,
-            max_speed_mps=self._max_speed,
-            mean_speed_mps=self._speed_sum / max(self._samples, 1),
-            min_clearance_m=self._min_clear if math.isfinite(self._min_clear) else 0.0,
-            replans=self._replans,
-            plan_failures=self._plan_failures,
-            unknown_share=self._knots_unknown / max(self._knots_total, 1),
-            predicted_share=self._knots_predicted / max(self._knots_total, 1),
-            wall_time_s=wall_s,
-            mean_tracking_error_m=self._track_err_sum / max(self._track_err_n, 1),
-            max_tracking_error_m=self._track_err_max,
-            stage_latency=self.latency.summary(),
-            recoveries=self.cycle.recoveries,
-        )
+    def _publish(self, t: float) -> None:
+        truth = self.platform.truth()
+        if truth is not None:
+            self.recorder.status(t, truth, v_max=self.v_max, goal_xy=self.goal_xy, observed=self.observed,
+                                 planning=self.planning, command=self.command)

@@ -15,6 +15,7 @@ from typing import Any
 
 from stack.core import ConfigError
 from stack.core.config import StackConfig, from_mapping, with_overrides
+from stack.world.spec import WorldSpec, parse_spec, world_entry
 
 # The shipped missions are package data of ``stack`` (stack/missions; ./missions links to it in a checkout).
 MISSIONS_DIR = Path(str(resources.files("stack") / "missions"))
@@ -22,7 +23,11 @@ MISSIONS_DIR = Path(str(resources.files("stack") / "missions"))
 
 @dataclass(frozen=True, slots=True)
 class MissionWorld:
-    """Where a trial runs: a generator family with a seed, or a map file (with start/goal)."""
+    """Where a trial runs: a generator family with a seed, or a map file (with start/goal).
+
+    The fields are the mission file's ``[world]`` table; ``world_spec`` is the same world as a
+    ``stack.world.spec.WorldSpec``, whose checks (known generator or map, seed range) run here too.
+    """
 
     generator: str | None = None  # e.g. "l_turn"
     seed: int = 0  # generator seed, or the seed that picks start/goal on a map
@@ -41,20 +46,35 @@ class MissionWorld:
             raise ConfigError("world: give both 'start' and 'goal', or neither")
         if self.generator is not None and self.start is not None:
             raise ConfigError("world: 'start'/'goal' apply to map worlds; generators choose their own")
+        try:
+            _ = self.world_spec  # its checks: a known generator or map, the seed's range
+        except ConfigError as exc:
+            raise ConfigError(f"world: {exc}") from None
+
+    @classmethod
+    def of(cls, world: WorldSpec, start: tuple[float, ...] | None = None,
+           goal: tuple[float, ...] | None = None) -> MissionWorld:
+        """The mission world of a parsed spec, with an explicit start/goal on a map."""
+        if world.kind == "generator":
+            return cls(generator=world.name, seed=world.seed, start=start, goal=goal)
+        return cls(map=world.name, seed=world.seed, start=start, goal=goal)
+
+    @property
+    def world_spec(self) -> WorldSpec:
+        """This world as a ``WorldSpec`` (what ``load_world`` builds)."""
+        if self.generator is not None:
+            return WorldSpec("generator", self.generator, self.seed)
+        return WorldSpec("map", str(self.map), self.seed)
 
     @property
     def spec(self) -> str:
         """The world spec string of ``stack.world.spec`` ("l_turn:3", "building_31@4", "x.yaml@0")."""
-        if self.generator is not None:
-            return f"{self.generator}:{self.seed}"
-        return f"{self.map}@{self.seed}"
+        return str(self.world_spec)
 
     @property
     def label(self) -> str:
-        """A short, stable name for tables and the database."""
-        if self.generator is not None:
-            return f"{self.generator}:{self.seed}"
-        return f"{Path(str(self.map)).stem}@{self.seed}"
+        """A short, stable name for tables and the database ("l_turn:3", "lab@0")."""
+        return self.world_spec.label
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +153,12 @@ class ExperimentSpec:
             raise ConfigError("an experiment needs at least one cell")
         if not self.worlds:
             raise ConfigError("an experiment needs at least one world")
+        last_seed = self.world_seed_offset + self.trials - 1
+        for i, w in enumerate(self.worlds):
+            try:
+                world_entry(w, last_seed)
+            except ConfigError as exc:
+                raise ConfigError(f"worlds[{i}]: {exc}") from None
 
     def trial_specs(self) -> list[tuple[int, int, TrialSpec]]:
         """(cell index, trial index, spec) for every trial; cells share the same worlds (paired)."""
@@ -143,11 +169,7 @@ class ExperimentSpec:
         return out
 
     def trial(self, cell: CellSpec, i: int) -> TrialSpec:
-        w = self.worlds[i % len(self.worlds)]
-        seed = self.world_seed_offset + i
-        from stack.world.generators import GENERATORS
-
-        world = MissionWorld(generator=w, seed=seed) if w in GENERATORS else MissionWorld(map=w, seed=seed)
+        world = MissionWorld.of(world_entry(self.worlds[i % len(self.worlds)], self.world_seed_offset + i))
         return TrialSpec(world=world, v_max=cell.v_max, prediction=cell.prediction, seed=self.seed + i,
                          timeout_s=self.timeout_s, latency=cell.latency, config=cell.config,
                          name=f"{self.name}/{cell.label or cell_label(cell)}/{i}")
@@ -197,12 +219,25 @@ def _resolve_map(ref: str, base: Path) -> str:
 
 
 def parse_mission(data: Mapping[str, Any], base: Path = MISSIONS_DIR, name: str = "") -> TrialSpec:
-    """A mission table -> TrialSpec; map paths resolve relative to ``base``."""
-    raw = from_mapping(_MissionFile, data)
-    world = dict(raw.world)
-    if "map" in world and isinstance(world["map"], str):
-        world["map"] = _resolve_map(world["map"], base)
-    return TrialSpec(world=from_mapping(MissionWorld, world, "world"), v_max=raw.v_max,
+    """A mission table -> TrialSpec; map paths resolve relative to ``base``.
+
+    ``world`` is a table (``generator``/``map``, ``seed``, ``start``/``goal``) or a world spec
+    string (``world = "l_turn:3"``, ``"building_31@4"``, ``"maps/lab.yaml"``; see stack.world.spec).
+    """
+    spec_text = data.get("world") if isinstance(data, Mapping) else None
+    if isinstance(spec_text, str):
+        raw = from_mapping(_MissionFile, {k: v for k, v in data.items() if k != "world"})
+        ws = parse_spec(spec_text)
+        if ws.is_path:
+            ws = WorldSpec("map", _resolve_map(ws.name, base), ws.seed)
+        mission_world = MissionWorld.of(ws)
+    else:
+        raw = from_mapping(_MissionFile, data)
+        world = dict(raw.world)
+        if "map" in world and isinstance(world["map"], str):
+            world["map"] = _resolve_map(world["map"], base)
+        mission_world = from_mapping(MissionWorld, world, "world")
+    return TrialSpec(world=mission_world, v_max=raw.v_max,
                      prediction=raw.prediction, seed=raw.seed, timeout_s=raw.timeout_s,
                      latency=raw.latency, name=raw.name or name, config=raw.config)
 

@@ -30,19 +30,19 @@ class StageLatency:
 
 @dataclass(frozen=True, slots=True)
 class TrialMetrics:
-    """Figures of one trial (simulated time)."""
+    """Figures of one trial, simulated or on the car (stack/runtime/recorder.py measures them)."""
 
     time_to_goal_s: float | None  # None unless the goal was reached
-    duration_s: float  # simulated time until the trial ended
+    duration_s: float  # loop time until the trial ended (simulated; wall clock on the car)
     path_length_m: float  # distance driven
     max_speed_mps: float
     mean_speed_mps: float
-    min_clearance_m: float  # smallest footprint clearance to the ground truth
+    min_clearance_m: float  # smallest footprint clearance to the ground truth (car: to the observed map)
     replans: int
     plan_failures: int  # replanning cycles without a usable plan
     unknown_share: float  # share of planned DT knots lying in unknown space of the observed map
     predicted_share: float  # share of planned DT knots lying in predicted (not observed) space
-    wall_time_s: float  # wall-clock time the simulation took
+    wall_time_s: float  # wall-clock time the trial took
     mean_tracking_error_m: float  # position error to the active reference, over tracking ticks
     max_tracking_error_m: float
     stage_latency: dict[str, StageLatency] = field(default_factory=dict)

@@ -6,10 +6,18 @@ bound that a perfect predictor would reach (an ablation, not a method).
 ``known-map``: the planner sees the whole ground truth (the planner/controller tests of a fully
 known map; not a perception mode).
 Learned modes: ``zero-shot`` (the shipped U-Net) and model ids from ``stack.prediction.registry``
-($PREDNAV_HOME/models); ``predictor.name`` is the model id, recorded with each trial.
+(HOME/models of the data dir ``home`` the caller passes; None: the shipped model only);
+``predictor.name`` is the model id, recorded with each trial.
+
+``available_predictors(home)`` lists every mode a trial may name, typed, for the server (which
+talks to the stack through ``stack.runtime`` only).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 
@@ -19,6 +27,42 @@ from stack.core.interfaces import MapPredictor, Prediction
 from stack.core.window import extract_window, paste_window
 
 BUILTIN_MODES = ("none", "oracle", "known-map")
+BUILTIN_DESCRIPTIONS = {
+    "none": "no prediction: the planner sees the observed map only",
+    "oracle": "unknown cells in the 7.5 m output window take the ground truth (upper bound; an ablation)",
+    "known-map": "the planner sees the whole ground truth (planner/controller tests)",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class PredictorEntry:
+    """One prediction mode a trial may name: a built-in mode or a registered model."""
+
+    id: str  # the mode name / model id (TrialSpec.prediction)
+    kind: Literal["builtin", "learned"]
+    description: str = ""
+    path: Path | None = None  # the checkpoint of a learned model
+    shipped: bool = False  # a model shipped inside the package (stack/prediction/models)
+    info: dict[str, Any] = field(default_factory=dict)  # a learned model's registry summary (JSON-ready)
+
+
+def available_predictors(home: Path | None) -> list[PredictorEntry]:
+    """The built-in modes, then the registered models of data dir ``home`` (and the shipped ones), by id.
+
+    Unreadable model metadata is skipped by the registry (listing never fails on one bad file).
+    """
+    from stack.prediction.registry import list_models  # torch: only when models are asked for
+
+    builtin = [PredictorEntry(m, "builtin", BUILTIN_DESCRIPTIONS[m]) for m in BUILTIN_MODES]
+    learned = []
+    for m in list_models(home):
+        if m.id in BUILTIN_MODES:
+            continue
+        loss = m.train.get("loss")
+        what = f"U-Net width {m.width:g}" + (f", {loss} loss" if loss else "")
+        learned.append(PredictorEntry(m.id, "learned", f"{'shipped' if m.shipped else 'trained'} {what}",
+                                      m.path, m.shipped, m.public()))
+    return builtin + learned
 
 
 class NoPrediction:
@@ -61,8 +105,10 @@ class KnownMap:
         return Prediction(self._truth, None)
 
 
-def make_predictor(mode: str, truth: OccupancyGrid, config: StackConfig) -> MapPredictor:
-    """The predictor for ``mode``; unknown names list the valid ones."""
+def make_predictor(mode: str, truth: OccupancyGrid, config: StackConfig, *,
+                   home: Path | None = None) -> MapPredictor:
+    """The predictor for ``mode``; learned modes come from data dir ``home`` (None: the shipped
+    model only); unknown names list the valid ones."""
     if mode == "none":
         return NoPrediction()
     if mode == "oracle":
@@ -74,7 +120,7 @@ def make_predictor(mode: str, truth: OccupancyGrid, config: StackConfig) -> MapP
     from stack.prediction.predictor import load_predictor
     from stack.prediction.registry import list_models
 
-    known = {m.id for m in list_models()}
+    known = {m.id for m in list_models(home)}
     if mode != "zero-shot" and mode not in known:
-        raise UnknownNameError("prediction mode", mode, (*BUILTIN_MODES, "zero-shot", *known))
-    return load_predictor(mode, prediction=config.prediction, submap=config.submap)
+        raise UnknownNameError("prediction mode", mode, (*BUILTIN_MODES, "zero-shot", *sorted(known)))
+    return load_predictor(mode, prediction=config.prediction, submap=config.submap, home=home)

@@ -1,8 +1,10 @@
 """Compact, replayable trial logs: JSON lines, one record per event, flushed as it goes.
 
-Records (``kind``): ``header`` (trial spec, world, configs), ``poses`` (a batch of 50 Hz true
-states and commands), ``map`` / ``prediction`` (grids at their update rate, PNG-compressed),
-``plan`` (each replan's RRT path, smoothed path and DT trajectory), ``event`` and ``result``.
+Records (``kind``): ``header`` (trial spec, world, configs), ``poses`` (a batch of 50 Hz states,
+the simulator's truth or the car's estimate, and commands), ``map`` / ``prediction`` (grids at
+their update rate, PNG-compressed), ``plan`` (each replan's RRT path, smoothed path and DT
+trajectory), ``event`` and ``result``; stack/runtime/recorder.py writes them. A field holding an
+OccupancyGrid is written as ``encode_grid``'s dict.
 A crash leaves every record written so far readable: nothing before the last flush is lost.
 """
 
@@ -35,12 +37,16 @@ def decode_grid(d: dict[str, Any]) -> OccupancyGrid:
     """Inverse of ``encode_grid``."""
     buf = np.frombuffer(base64.b64decode(d["png"]), dtype=np.uint8)
     img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ValueError("the grid's PNG does not decode")
     data = (img.astype(np.int16) - 1).astype(np.int8)
     x, y, yaw = d["origin"]
     return OccupancyGrid(data, float(d["resolution"]), Pose2D(x, y, yaw))
 
 
 def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, OccupancyGrid):  # encoded where the record is written (a writer thread on the car)
+        return encode_grid(obj)
     if isinstance(obj, np.ndarray):
         return np.round(obj.astype(np.float64), 4).tolist()
     if isinstance(obj, (np.floating, np.integer)):

@@ -1,4 +1,8 @@
-"""One simulated trial: build the world and the stack from a TrialSpec, run the loop, log it."""
+"""One simulated trial: build the world and the stack from a TrialSpec, run the loop, log it.
+
+The loop is the one autonomy loop (stack/runtime/loop.py) on the simulator's platform and clock
+(stack/runtime/simulated.py); stack/runtime/hardware_trial.py runs the same loop on the car.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +15,12 @@ import numpy as np
 
 from stack.core import Pose2D
 from stack.core.config import StackConfig, with_overrides
-from stack.runtime.loop import AutonomyLoop, Controls, LiveStatus
+from stack.runtime.loop import Controls, LiveStatus
 from stack.runtime.missions import TrialSpec
 from stack.runtime.outcome import TrialResult
 from stack.runtime.predictors import make_predictor
-from stack.runtime.telemetry import TelemetryWriter, encode_grid
+from stack.runtime.simulated import simulated_loop
+from stack.runtime.telemetry import TelemetryWriter
 from stack.world.spec import load_world
 from stack.world.world import World, check_pose
 
@@ -50,22 +55,24 @@ def trial_config(spec: TrialSpec, base: StackConfig | None = None) -> StackConfi
 
 def run_trial(spec: TrialSpec, *, base_config: StackConfig | None = None, log_path: Path | None = None,
               controls: Controls | None = None,
-              observer: Callable[[LiveStatus], None] | None = None, pace: float = 0.0) -> TrialResult:
-    """Run one trial to its end. Bad input (world, poses, mode) raises before anything runs."""
+              observer: Callable[[LiveStatus], None] | None = None, pace: float = 0.0,
+              home: Path | None = None) -> TrialResult:
+    """Run one trial to its end. Bad input (world, poses, mode) raises before anything runs.
+
+    ``home`` is the data dir whose models a learned ``spec.prediction`` names (None: shipped only).
+    """
     config = trial_config(spec, base_config)
     world = build_world(spec, config)
-    predictor = make_predictor(spec.prediction, world.grid, config)
+    predictor = make_predictor(spec.prediction, world.grid, config, home=home)
     telemetry = TelemetryWriter(log_path) if log_path is not None else None
     try:
-        if telemetry is not None:
-            telemetry.write("header", 0.0, spec=_jsonable_spec(spec), world=world.name,
-                            source=world.source, start=[world.start.x, world.start.y, world.start.yaw],
-                            goal=[world.goal.x, world.goal.y], truth=encode_grid(world.grid),
-                            route=world.route, model=predictor.name)
-            telemetry.flush()
-        loop = AutonomyLoop(world, v_max=spec.v_max, predictor=predictor, config=config, seed=spec.seed,
-                            timeout_s=spec.timeout_s, telemetry=telemetry, controls=controls,
-                            observer=observer, pace=pace)
+        loop = simulated_loop(world, v_max=spec.v_max, predictor=predictor, config=config, seed=spec.seed,
+                              timeout_s=spec.timeout_s, telemetry=telemetry, controls=controls,
+                              observer=observer, pace=pace)
+        loop.recorder.header(spec=_jsonable_spec(spec), world=world.name, source=world.source,
+                             start=[world.start.x, world.start.y, world.start.yaw],
+                             goal=[world.goal.x, world.goal.y], truth=world.grid, route=world.route,
+                             model=predictor.name)
         result = loop.run()
     finally:
         if telemetry is not None:

@@ -1,5 +1,5 @@
 """Helpers of the browser tests: the real server in a subprocess (``prednav serve`` with a temp
-PREDNAV_HOME, a known token, tiny missions and its own ports), waits, the browser's launch options."""
+data dir passed as --home, a known token, tiny missions and its own ports), waits, the browser's launch options."""
 
 from __future__ import annotations
 
@@ -69,10 +69,11 @@ class Server:
         self.log = root / "server.log"
         self.port = _free_port()
         self.url = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "PREDNAV_TOKEN": TOKEN, "PREDNAV_HOME": str(self.home),
+        # the data dir reaches the server as --home only (no PREDNAV_HOME), as a user would start it
+        env = {**{k: v for k, v in os.environ.items() if k != "PREDNAV_HOME"}, "PREDNAV_TOKEN": TOKEN,
                "PREDNAV_VISER_PORT": str(_free_port())}
-        self.proc = subprocess.Popen([sys.executable, "-m", "stack.cli", "serve", "--port", str(self.port),
-                                      "--missions", str(self.missions)], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "stack.cli", "serve", "--home", str(self.home),
+                                      "--port", str(self.port), "--missions", str(self.missions)], env=env,
                                      stdout=subprocess.DEVNULL, stderr=self.log.open("ab"))
         self.api = httpx.Client(base_url=self.url, timeout=10)
         wait_for(self._ready, 90, "the server and its worker", 0.2)

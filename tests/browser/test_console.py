@@ -9,7 +9,9 @@ from typing import Any
 
 from console_helpers import AUTH, TOKEN, Server, wait_for
 
-TERMINAL = ("success", "collision", "timeout", "planner_failure", "aborted", "error")
+from stack.runtime.outcome import Outcome
+
+TERMINAL = tuple(o.value for o in Outcome if o is not Outcome.INTERRUPTED)  # what a trial the console ran can end as
 
 
 def test_start_a_trial_from_the_page_watch_it_end_and_find_it_in_history(browser: Any, server: Server) -> None:

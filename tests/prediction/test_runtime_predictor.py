@@ -50,19 +50,21 @@ def test_zero_shot_trial_records_the_model() -> None:
 
 def test_bad_models_stop_the_trial_before_it_starts(tiny_model: ModelInfo, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("PREDNAV_HOME", str(tmp_path))
-    d = models_dir()
+    monkeypatch.delenv("PREDNAV_HOME", raising=False)  # the data dir is passed, never read from the env
+    d = models_dir(tmp_path)
     d.mkdir(parents=True)
     shutil.copy(tiny_model.path, d / "site.pt")
     doc = json.loads(tiny_model.path.with_suffix(".json").read_text())
     (d / "site.json").write_text(json.dumps({**doc, "id": "site", "file": "site.pt"}))
     world = load_world("straight:0")
-    assert make_predictor("site", world.grid, StackConfig()).name == "site"
+    assert make_predictor("site", world.grid, StackConfig(), home=tmp_path).name == "site"
+    with pytest.raises(UnknownNameError, match="site"):  # without the data dir only the shipped model exists
+        make_predictor("site", world.grid, StackConfig())
     (d / "site.pt").write_bytes(b"\x00" * 64)
     spec = TrialSpec(world=MissionWorld(generator="straight", seed=0), prediction="site", timeout_s=2.0)
     log = tmp_path / "trial.log"
     with pytest.raises(ModelError, match="site"):
-        run_trial(spec, log_path=log)
+        run_trial(spec, log_path=log, home=tmp_path)
     assert not log.exists()  # nothing ran, nothing was logged
     with pytest.raises(UnknownNameError, match="zero-shot"):
-        make_predictor("no-such-model", world.grid, StackConfig())
+        make_predictor("no-such-model", world.grid, StackConfig(), home=tmp_path)

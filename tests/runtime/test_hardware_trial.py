@@ -2,11 +2,13 @@
 
 The fake mapper (EmulatedMapper) integrates the emulated motor's speed and servo into a pose and
 sends it with a fully known 10 m x 6 m room, so the loop closes through the real bytes: plan ->
-track -> mux -> VESC frames -> emulated motor -> odometry -> bridge -> plan.
+track -> mux -> VESC frames -> emulated motor -> odometry -> bridge -> plan. A room whose far half
+is unknown checks that the metrics come from the maps the car plans on, as in simulation.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Iterator
@@ -16,10 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stack.core import FREE, OCCUPIED, OccupancyGrid, Pose2D
+from stack.core import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, Pose2D
 from stack.core.config import BridgeConfig, HardwareConfig, SafetyConfig, VescConfig
+from stack.core.interfaces import Prediction
+from stack.runtime import hardware_trial
 from stack.runtime.bridge.mapper_bridge import MapperBridge
 from stack.runtime.bridge.replay import EmulatedMapper
+from stack.runtime.control_cycle import ControlCycle
 from stack.runtime.hardware_trial import HardwareControls, HardwareTrialResult, HardwareTrialSpec, run_hardware_trial
 from stack.runtime.outcome import Outcome
 from stack.runtime.telemetry import read_records
@@ -44,8 +49,15 @@ class Rig:
     hardware: HardwareConfig
 
 
-@pytest.fixture
-def rig() -> Iterator[Rig]:
+def half_unknown_room() -> OccupancyGrid:
+    """The room with everything beyond x = 2 m unknown to the mapper (the goal lies there)."""
+    data = room().data.copy()
+    data[:, 40:] = UNKNOWN
+    return OccupancyGrid(data, 0.05)
+
+
+@contextlib.contextmanager
+def make_rig(grid: OccupancyGrid) -> Iterator[Rig]:
     # The 100 ms stall/silence bound is measured in tests/vehicle/test_safety.py. This machine is
     # shared (2 cores, other jobs): a loop tick or a reply can be late by ~100 ms here, which on
     # the car would rightly trip the watchdog, so these flow tests use loose deadlines.
@@ -54,9 +66,15 @@ def rig() -> Iterator[Rig]:
                         bridge=BridgeConfig(port=0))
     with VescEmulator(tau_s=0.1, firmware_timeout_s=0.3) as emu, MapperBridge(hw.bridge) as bridge:
         car = VescVehicle(hw.vesc, port=emu.port).open()
-        with EmulatedMapper(emu, room(), START, bridge.address) as mapper:
+        with EmulatedMapper(emu, grid, START, bridge.address) as mapper:
             yield Rig(emu, car, bridge, mapper, hw)
         car.close()
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    with make_rig(room()) as r:
+        yield r
 
 
 def start_trial(rig: Rig, spec: HardwareTrialSpec, controls: HardwareControls, log: Path | None = None,
@@ -151,6 +169,62 @@ def test_silent_mapper_brakes_then_ends_in_error(rig: Rig) -> None:
     assert out and out[0].outcome == Outcome.ERROR and "no pose from the mapper" in out[0].message
 
 
+def test_a_planner_that_raises_ends_the_trial_as_error_and_braked(rig: Rig, monkeypatch) -> None:
+    calls = []
+
+    def boom(self, *args, **kwargs):
+        calls.append(threading.current_thread().name)
+        raise RuntimeError("planner exploded")
+
+    monkeypatch.setattr(ControlCycle, "run", boom)
+    th, out = start_trial(rig, HardwareTrialSpec(goal_xy=(8.5, 3.0), v_max=1.5), HardwareControls())
+    th.join(timeout=10.0)
+    assert out and out[0].outcome == Outcome.ERROR, out
+    assert "planner exploded" in out[0].message and "Traceback" in out[0].message
+    assert calls == ["planner"]  # on the background thread; its error reached the loop's
+    assert wait_for(lambda: rig.emulator.snapshot().braking, 1.0)
+
+
 def test_spec_rejects_ground_truth_modes() -> None:
     with pytest.raises(ValueError, match="ground truth"):
         replace(HardwareTrialSpec(goal_xy=(1.0, 1.0)), prediction="oracle")
+
+
+class FreeFill:
+    """A stand-in predictor: every unknown cell of the observed map is predicted free."""
+
+    name = "free-fill"
+
+    def predict(self, observed: OccupancyGrid, pose: Pose2D) -> Prediction:
+        data = observed.data.copy()
+        data[data == UNKNOWN] = FREE
+        return Prediction(observed.with_data(data), None)
+
+
+def test_shares_and_latencies_come_from_the_maps_it_plans_on(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(hardware_trial, "make_predictor", lambda *args, **kwargs: FreeFill())
+    controls = HardwareControls()
+    with make_rig(half_unknown_room()) as r:
+        th, out = start_trial(r, HardwareTrialSpec(goal_xy=(8.5, 3.0), v_max=1.0, timeout_s=20.0), controls,
+                              tmp_path / "trial.jsonl")
+        assert wait_for(lambda: r.emulator.snapshot().erpm > 0.3 * GAIN, 5.0), f"the car never started: {out}"
+        time.sleep(1.0)
+        controls.end = True
+        th.join(timeout=5.0)
+    assert out, "the trial did not end"
+    res = out[0]
+    assert res.outcome is None and res.message == "ended by the operator", res.message
+    m = res.metrics
+    # the plans reach into the unknown half (the goal is there): unknown on the observed map, predicted
+    # on the planning map; the same knots, since the stand-in predicts every unknown cell
+    assert m.replans > 0 and 0.0 < m.unknown_share <= 1.0
+    assert m.predicted_share == pytest.approx(m.unknown_share)
+    assert {"predict", "plan_cycle", "rrt", "dt_solve"} <= set(m.stage_latency)
+    assert 0.0 < m.min_clearance_m < 3.0  # measured on the observed map (walls 2-3 m away)
+    summary = res.summary()
+    assert summary["unknown_share"] == round(m.unknown_share, 4) and "plan_cycle" in summary["stage_latency_ms"]
+    records = list(read_records(tmp_path / "trial.jsonl"))
+    maps = [rec for rec in records if rec["kind"] == "map"]
+    assert maps and {"grid", "stamp", "predict_ms"} <= set(maps[0])
+    assert any(rec["kind"] == "prediction" for rec in records)  # the planning map differs from the observed
+    assert records[-1]["kind"] == "result" and records[-1]["unknown_share"] == summary["unknown_share"]

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from stack.core import ConfigError
+from stack.core import ConfigError, UnknownNameError
 from stack.runtime.missions import (
     MissionWorld,
     cell_label,
@@ -46,6 +46,43 @@ def test_map_mission_with_start_goal() -> None:
 def test_bad_missions_name_the_field(data: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         parse_mission(data)
+
+
+def test_mission_world_as_a_spec_string_is_the_same_world_as_the_table(tmp_path: Path) -> None:
+    for text, table in (("l_turn:3", {"generator": "l_turn", "seed": 3}),
+                        ("building_31@4", {"map": "building_31", "seed": 4}),
+                        ("building_31", {"map": "building_31"})):
+        assert parse_mission({"world": text}).world == parse_mission({"world": table}).world
+    (tmp_path / "lab.yaml").write_text("image: lab.png\n")
+    by_text = parse_mission({"world": "lab.yaml@2"}, base=tmp_path).world
+    by_table = parse_mission({"world": {"map": "lab.yaml", "seed": 2}}, base=tmp_path).world
+    assert by_text == by_table and by_text.map == str((tmp_path / "lab.yaml").resolve())
+    assert by_text.label == "lab@2"
+
+
+@pytest.mark.parametrize(
+    ("world", "error", "message"),
+    [
+        ({"generator": "mazee"}, UnknownNameError, "unknown world generator 'mazee'; valid: clutter"),
+        ({"map": "atlantis"}, UnknownNameError, "unknown shipped map 'atlantis'"),
+        ({"generator": "l_turn", "seed": -1}, ConfigError, "world: seed must be >= 0, got -1"),
+        ("l_turn", ConfigError, "world spec 'l_turn': generator 'l_turn' needs a seed"),
+        ("mazee:1", UnknownNameError, "unknown world generator 'mazee'"),
+    ],
+)
+def test_bad_mission_worlds_fail_when_parsed(world: object, error: type[Exception], message: str) -> None:
+    with pytest.raises(error, match=message):
+        parse_mission({"world": world})
+
+
+def test_experiment_worlds_are_checked_when_parsed() -> None:
+    cells = [{"prediction": "none"}]
+    with pytest.raises(UnknownNameError, match="unknown world 'atlantis'"):
+        parse_experiment({"worlds": ["l_turn", "atlantis"], "cells": cells})
+    with pytest.raises(ConfigError, match=r"worlds\[0\]: world 'l_turn:3': .* without a seed"):
+        parse_experiment({"worlds": ["l_turn:3"], "cells": cells})
+    with pytest.raises(ConfigError, match="seed must be <= 2147483647"):
+        parse_experiment({"worlds": ["l_turn"], "cells": cells, "world_seed_offset": 2**31 - 1, "trials": 2})
 
 
 def test_experiment_matrix_and_cells_pair_worlds() -> None:

@@ -12,9 +12,9 @@ import pytest
 
 from stack.core import FREE, OCCUPIED, OccupancyGrid, Pose2D
 from stack.core.config import RecoveryConfig, StackConfig
-from stack.runtime.loop import AutonomyLoop
 from stack.runtime.outcome import Outcome
 from stack.runtime.predictors import make_predictor
+from stack.runtime.simulated import simulated_loop
 from stack.world.world import World
 
 
@@ -33,8 +33,8 @@ def test_recovery_turns_a_dead_stop_into_success(enabled: bool) -> None:
     world = _parked_facing_a_wall()
     cfg = StackConfig(recovery=RecoveryConfig(enabled=enabled))
     cfg = dataclasses.replace(cfg, loop=dataclasses.replace(cfg.loop, latency="budget"))
-    loop = AutonomyLoop(world, v_max=2.0, predictor=make_predictor("known-map", world.grid, cfg),
-                        config=cfg, seed=0, timeout_s=30.0)
+    loop = simulated_loop(world, v_max=2.0, predictor=make_predictor("known-map", world.grid, cfg),
+                          config=cfg, seed=0, timeout_s=30.0)
     result = loop.run()
     if enabled:
         assert result.outcome is Outcome.SUCCESS, result.message

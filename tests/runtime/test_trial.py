@@ -44,6 +44,18 @@ def test_abort_and_observer() -> None:
     assert seen and seen[-1].v_max == 3.0 and seen[-1].observed_map is not None
 
 
+def test_end_of_a_simulated_trial_is_aborted() -> None:
+    controls = Controls()
+
+    def watch(s: LiveStatus) -> None:
+        if s.t_s >= 1.0:
+            controls.end = True  # the operator's end: in simulation the ground truth judges, so aborted
+
+    result = run_trial(SHORT, controls=controls, observer=watch)
+    assert result.outcome is Outcome.ABORTED and result.message == "ended by the operator"
+    assert 1.0 <= result.metrics.duration_s <= 1.3
+
+
 def test_estop_brakes_and_holds() -> None:
     controls = Controls()
     speeds: list[float] = []

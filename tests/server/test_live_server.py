@@ -1,6 +1,7 @@
 """A real uvicorn server on loopback (``prednav serve`` in a subprocess): health, the live stream
-(SSE and WebSocket), a chunked oversized body, and kill -9 during a trial: after a restart the
-trial is ``interrupted`` and its record and log so far are intact."""
+(SSE and WebSocket), a chunked oversized body, kill -9 during a trial (after a restart the trial
+is ``interrupted`` and its record and log so far are intact), and one data dir: ``--home D``
+alone (no PREDNAV_HOME, a cwd whose ./prednav-data is empty) lists and runs D's models."""
 
 from __future__ import annotations
 
@@ -27,17 +28,40 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def server_env() -> dict[str, str]:
+    """The test's environment without PREDNAV_HOME: the data dir reaches the server as --home only."""
+    env = {k: v for k, v in os.environ.items() if k != "PREDNAV_HOME"}
+    return {**env, "PREDNAV_TOKEN": TOKEN}
+
+
+def install_tiny_model(home: Path, model_id: str) -> Path:
+    """An untrained small U-Net registered as ``model_id`` in ``home``'s registry (as training would)."""
+    from stack.core.config import PredictionConfig, SubmapConfig
+    from stack.prediction.checkpoint import model_meta, save_checkpoint
+    from stack.prediction.registry import models_dir, register
+    from stack.prediction.unet import UNet
+
+    config = PredictionConfig(width=0.0625)
+    path = models_dir(home) / f"{model_id}.pt"
+    meta = {"model": model_meta(config, SubmapConfig()), "train": {"loss": "class_balanced"}}
+    save_checkpoint(path, UNet(config), meta)
+    register(path, model_id, meta, home)
+    return path
+
+
 class Server:
     def __init__(self, home: Path, missions: Path) -> None:
         self.home, self.missions, self.port = home, missions, free_port()
+        self.cwd = home.parent / "cwd"  # ./prednav-data there is not the data dir
+        self.cwd.mkdir(exist_ok=True)
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc: subprocess.Popen[bytes] | None = None
 
     def start(self) -> None:
-        env = {**os.environ, "PREDNAV_TOKEN": TOKEN, "PREDNAV_HOME": str(self.home)}
-        self.proc = subprocess.Popen([sys.executable, "-m", "stack.cli", "serve", "--port", str(self.port),
-                                      "--missions", str(self.missions)], env=env,
-                                     stdout=subprocess.DEVNULL, stderr=(self.home.parent / "server.log").open("ab"))
+        self.proc = subprocess.Popen([sys.executable, "-m", "stack.cli", "serve", "--home", str(self.home),
+                                      "--port", str(self.port), "--missions", str(self.missions)],
+                                     env=server_env(), cwd=self.cwd, stdout=subprocess.DEVNULL,
+                                     stderr=(self.home.parent / "server.log").open("ab"))
         wait_for(self._ready, 60, "the server and its worker")
 
     def _ready(self) -> bool:
@@ -136,3 +160,29 @@ def test_kill9_during_a_trial_leaves_it_interrupted_with_its_log(server: Server)
     assert c.get(f"/api/trials/{tid}/log").content == kept
     assert c.get("/api/status").json()["state"] == "idle"
     c.close()
+
+
+def test_home_flag_alone_lists_and_runs_the_models_of_its_data_dir(tmp_path: Path) -> None:
+    srv = Server(tmp_path / "home", write_missions(tmp_path / "missions"))
+    checkpoint = install_tiny_model(srv.home, "home-only")
+    assert not (srv.cwd / "prednav-data" / "models" / "home-only.json").exists()
+    srv.start()
+    try:
+        with httpx.Client(base_url=srv.url, timeout=10) as c:
+            models = {m["id"]: m for m in c.get("/api/models").json()}
+            assert models["home-only"]["kind"] == "learned"
+            assert models["home-only"]["path"] == str(checkpoint.resolve())
+            r = c.post("/api/trials", json={"world": "straight:1", "prediction": "home-only", "timeout_s": 1.0,
+                                            "realtime": False}, headers=AUTH)
+            assert r.status_code == 201, r.text
+            tid = r.json()["id"]
+            t = wait_for(lambda: (t := c.get(f"/api/trials/{tid}").json())["state"] == "done" and t, 60,
+                         "the trial with the data dir's model to finish")
+            assert t["model"] == "home-only" and t["automatic_outcome"] not in (None, "error"), t
+            bad = c.post("/api/trials", json={"world": "straight:1", "prediction": "not-in-home"}, headers=AUTH)
+            assert bad.status_code == 422 and "home-only" in bad.json()["valid"]
+        assert (srv.home / "prednav.sqlite").is_file()
+        assert (srv.home / "logs" / f"trial-{tid:06d}.jsonl").is_file()
+        assert not (srv.cwd / "prednav-data").exists()  # nothing went to the default data dir
+    finally:
+        srv.stop()

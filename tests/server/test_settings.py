@@ -42,3 +42,30 @@ def test_token_generated_once_into_the_data_dir(tmp_path: Path) -> None:
     assert stat.S_IMODE(s.token_path.stat().st_mode) == 0o600
     assert resolve_token(s) == (token, False)
     assert resolve_token(Settings(home=tmp_path, token="given-token")) == ("given-token", False)
+
+
+def test_the_apps_data_dir_is_the_one_its_models_come_from(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from fastapi.testclient import TestClient
+
+    from server.app import create_app
+    from stack.core.config import PredictionConfig, SubmapConfig
+    from stack.prediction.checkpoint import model_meta, save_checkpoint
+    from stack.prediction.registry import register
+    from stack.prediction.unet import UNet
+
+    home, elsewhere = tmp_path / "home", tmp_path / "elsewhere"
+    config = PredictionConfig(width=0.0625)
+    for d, model_id in ((home, "mine"), (elsewhere, "not-mine")):
+        pt = d / "models" / f"{model_id}.pt"
+        meta = {"model": model_meta(config, SubmapConfig())}
+        save_checkpoint(pt, UNet(config), meta)
+        register(pt, model_id, meta, d)
+    monkeypatch.setenv("PREDNAV_HOME", str(elsewhere))  # ignored: the app reads Settings.home only
+    app = create_app(Settings(home=home, token="given-token", start_worker=False))
+    with TestClient(app) as client:
+        ids = [m["id"] for m in client.get("/api/models").json()]
+        assert "mine" in ids and "not-mine" not in ids
+        r = client.post("/api/trials", json={"world": "straight:1", "prediction": "not-mine"},
+                        headers={"Authorization": "Bearer given-token"})
+        assert r.status_code == 422 and "mine" in r.json()["valid"]
+    assert (home / "prednav.sqlite").is_file() and (home / "logs").is_dir()

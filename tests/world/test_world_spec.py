@@ -17,7 +17,7 @@ from stack.core import (
     UnknownNameError,
 )
 from stack.world import World, check_pose, generate, load_world, parse_spec, shipped_map
-from stack.world.spec import WorldSpec
+from stack.world.spec import WorldSpec, world_entry
 
 
 @pytest.mark.parametrize(
@@ -50,6 +50,74 @@ def test_parse(spec: str, expected: WorldSpec) -> None:
 def test_parse_errors(spec: str, error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
         parse_spec(spec)
+
+
+@pytest.mark.parametrize(
+    ("spec", "error", "match"),
+    [
+        ("l_turn", ConfigError, "generator 'l_turn' needs a seed; expected NAME:SEED, e.g. l_turn:0"),
+        ("atlantis", UnknownNameError, "unknown world 'atlantis'; valid: building_31, clutter:SEED"),
+        ("atlantis@2", UnknownNameError, "unknown shipped map 'atlantis'"),
+        ("generator:3", UnknownNameError, "unknown world generator 'generator'"),
+        ("foo/bar", ConfigError, "expected NAME:SEED"),
+        ("l_turn:2147483648", ConfigError, "seed must be <= 2147483647, got 2147483648"),
+        ("l_turn:" + "9" * 5000, ConfigError, "seed must be <= 2147483647"),
+        ("l_turn:+3", ConfigError, "seed '\\+3' is not an integer"),
+        ("l_turn:1_0", ConfigError, "seed '1_0' is not an integer"),
+    ],
+)
+def test_parse_errors_name_what_is_wrong(spec: str, error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        parse_spec(spec)
+
+
+def test_parse_options_default_seed_and_no_paths() -> None:
+    assert parse_spec("maze", default_seed=5) == WorldSpec("map", "maze", 5)
+    assert parse_spec("maze@1", default_seed=5) == WorldSpec("map", "maze", 1)
+    assert parse_spec("maze", paths=False) == WorldSpec("map", "maze", 0)
+    with pytest.raises(ConfigError, match="world spec 'lab.yaml@2': map paths are not accepted here"):
+        parse_spec("lab.yaml@2", paths=False)
+
+
+@pytest.mark.parametrize("spec", ["l_turn:3", "generator:office:12", "maps/lab.yaml", "/abs/with@sign/lab.yaml@2",
+                                  "building_31", "depot@4"])
+def test_canonical_text_parses_back(spec: str) -> None:
+    parsed = parse_spec(spec)
+    assert parse_spec(str(parsed)) == parsed
+
+
+def test_label_and_map_path() -> None:
+    assert parse_spec("generator:office:12").label == "office:12"
+    assert parse_spec("maps/lab.yaml@4").label == "lab@4"
+    assert parse_spec("maze@1").map_path == shipped_map("maze")
+    assert parse_spec("maps/lab.yaml").map_path is not None and parse_spec("l_turn:1").map_path is None
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "match"),
+    [
+        (("generator", "mazee", 0), UnknownNameError, "unknown world generator 'mazee'"),
+        (("map", "atlantis", 0), UnknownNameError, "unknown shipped map 'atlantis'"),
+        (("generator", "l_turn", -1), ConfigError, "seed must be >= 0, got -1"),
+        (("generator", "l_turn", True), ConfigError, "world seed must be an integer"),
+        (("planet", "l_turn", 0), ConfigError, "world kind must be 'generator' or 'map'"),
+    ],
+)
+def test_a_spec_built_from_fields_passes_the_same_checks(fields: tuple, error: type[Exception], match: str) -> None:
+    with pytest.raises(error, match=match):
+        WorldSpec(*fields)
+
+
+def test_world_entry_is_a_family_or_map_without_seed() -> None:
+    assert world_entry("office", 10_004) == WorldSpec("generator", "office", 10_004)
+    assert world_entry("maze", 3) == WorldSpec("map", "maze", 3)
+    assert world_entry("maps/lab.yaml", 3) == WorldSpec("map", "maps/lab.yaml", 3)
+    with pytest.raises(ConfigError, match="without a seed"):
+        world_entry("office:3", 0)
+    with pytest.raises(UnknownNameError, match="unknown world 'atlantis'; valid: building_31, clutter"):
+        world_entry("atlantis", 0)
+    with pytest.raises(ConfigError, match="map paths are not accepted here"):
+        world_entry("lab.yaml", 0, paths=False)
 
 
 def test_load_generator_world_matches_generate() -> None:

@@ -8,6 +8,7 @@ import * as history from "./pages/history.js";
 import * as livePage from "./pages/live.js";
 import * as run from "./pages/run.js";
 import * as trial from "./pages/trial.js";
+import { loadVocabulary } from "./vocabulary.js";
 
 export const config = { v_max_ceiling: 6, viser_port: 8080, vehicles: ["sim"], version: "" };
 
@@ -118,6 +119,9 @@ async function init() {
   try {
     Object.assign(config, await get("/console", { quiet: true }));
   } catch { showError("GET /api/console failed: limits unknown (v_max ceiling assumed 6 m/s)"); }
+  try {
+    await loadVocabulary(); // outcome and state names for the pages' lists, from the server's enums
+  } catch { showError("GET /api/vocabulary failed: the outcome and state lists are empty"); }
   startLive();
   window.addEventListener("hashchange", route);
   await route();

@@ -1,4 +1,7 @@
 // Tiny DOM helpers: h(tag, attrs, ...children), formatting of numbers, dates and outcomes.
+// The outcome names themselves come from the server (vocabulary.js, GET /api/vocabulary).
+
+import { describeOutcome } from "./vocabulary.js";
 
 export function h(tag, attrs = {}, ...children) {
   const el = document.createElement(tag);
@@ -28,11 +31,10 @@ export function date(s) {
 
 export function outcomeBadge(outcome, operator) {
   const o = outcome || "—";
-  return h("span", { class: `badge o-${o}`, title: operator ? "recorded by the operator" : "automatic" },
-           o, operator ? " ✎" : "");
+  const about = outcome ? describeOutcome(outcome) : "";
+  const who = operator ? "recorded by the operator" : "automatic";
+  return h("span", { class: `badge o-${o}`, title: about ? `${about} (${who})` : who }, o, operator ? " ✎" : "");
 }
-
-export const OUTCOMES = ["success", "collision", "timeout", "planner_failure", "aborted", "error", "interrupted"];
 
 export function field(label, input, hint) {
   return h("label", { class: "field" }, h("span", { class: "label" }, label), input,

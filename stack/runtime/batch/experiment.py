@@ -46,23 +46,34 @@ class CellSummary:
     outcomes: dict[str, int]
 
 
-def run_one(job: tuple[int, int, TrialSpec, str | None]) -> dict[str, Any]:
+@dataclass(frozen=True, slots=True)
+class TrialJob:
+    """One trial of a batch, as sent to a worker process (picklable; the worker reads no environment)."""
+
+    cell: int
+    trial: int
+    spec: TrialSpec
+    log_dir: Path | None  # where its telemetry log goes; None: no log
+    home: Path | None  # the data dir whose models a learned mode names (None: shipped only)
+
+
+def run_one(job: TrialJob) -> dict[str, Any]:
     """Run one trial in a worker; returns its CSV row (errors become outcome ``error`` rows)."""
     from stack.runtime.trial import run_trial
 
-    cell, trial, spec, log_dir = job
-    log_path = Path(log_dir) / f"cell{cell:02d}_trial{trial:03d}.jsonl" if log_dir else None
+    cell, trial, spec = job.cell, job.trial, job.spec
+    log_path = job.log_dir / f"cell{cell:02d}_trial{trial:03d}.jsonl" if job.log_dir is not None else None
     row: dict[str, Any] = {"cell": cell, "trial": trial, "world": spec.world.label,
                            "prediction": spec.prediction, "v_max": spec.v_max, "seed": spec.seed}
     try:
-        summary = run_trial(spec, log_path=log_path).summary()
+        summary = run_trial(spec, log_path=log_path, home=job.home).summary()
     except Exception as exc:  # bad world or mode: recorded, the batch goes on
         summary = {"outcome": "error", "message": f"{type(exc).__name__}: {exc}"}
     row.update({k: summary.get(k) for k in CSV_FIELDS if k in summary})
     return row
 
 
-def _run_local(jobs: list[tuple[int, int, TrialSpec, str | None]], workers: int,
+def _run_local(jobs: list[TrialJob], workers: int,
                progress: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
     if workers <= 1:
         rows = []
@@ -79,7 +90,7 @@ def _run_local(jobs: list[tuple[int, int, TrialSpec, str | None]], workers: int,
     return rows
 
 
-def _run_ray(jobs: list[tuple[int, int, TrialSpec, str | None]], address: str | None,
+def _run_ray(jobs: list[TrialJob], address: str | None,
              progress: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
     try:
         import ray
@@ -99,12 +110,15 @@ def _run_ray(jobs: list[tuple[int, int, TrialSpec, str | None]], address: str | 
 
 def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, executor: str = "local",
                    address: str | None = None, keep_logs: bool = True,
-                   progress: Callable[[dict[str, Any]], None] | None = None) -> list[CellSummary]:
+                   progress: Callable[[dict[str, Any]], None] | None = None,
+                   home: Path | None = None) -> list[CellSummary]:
     """Run every trial and write trials.csv, summary.md, summary.csv and success.png to out_dir
-    (and success_vs_vmax.png for a speed sweep)."""
+    (and success_vs_vmax.png for a speed sweep). Learned modes name models of data dir ``home``
+    (None: the shipped model only); every worker gets ``home`` with its job."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    log_dir = str(out_dir / "logs") if keep_logs else None
-    jobs = [(c, i, t, log_dir) for c, i, t in spec.trial_specs()]
+    log_dir = out_dir / "logs" if keep_logs else None
+    home = Path(home).resolve() if home is not None else None  # workers may run elsewhere (Ray)
+    jobs = [TrialJob(c, i, t, log_dir, home) for c, i, t in spec.trial_specs()]
     t0 = time.perf_counter()
     step = progress or (lambda row: None)
     if executor == "local":
@@ -119,7 +133,8 @@ def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, exe
         r["label"] = cell_label(spec.cells[r["cell"]])
     write_csv(out_dir / "trials.csv", rows)
     cells = summarise(spec, rows)
-    write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0, check_holdout(spec).line())
+    write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0,
+                  check_holdout(spec, home).line())
     plot_summary(out_dir / "success.png", spec, cells)
     plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, cells)
     return cells

@@ -77,21 +77,22 @@ def replay(client: MapperClient, rows: Sequence[Sequence[float]], grids: Iterabl
            *, speed: float = 1.0) -> int:
     """Send (t [s], x, y, yaw, v) rows and (t, grid) maps in time order, paced in real time
     (``speed`` times faster); returns the number of messages sent."""
-    events: list[tuple[float, int, object]] = [(float(r[0]), 0, r) for r in rows]
+    # (t, kind, item): kind 0 an odometry row, 1 a map; at equal t the row goes first
+    events: list[tuple[float, int, Sequence[float] | OccupancyGrid]] = [(float(r[0]), 0, r) for r in rows]
     events += [(float(t), 1, g) for t, g in grids]
     events.sort(key=lambda e: (e[0], e[1]))
     if not events:
         return 0
     t0, wall0 = events[0][0], time.monotonic()
     prev: Sequence[float] | None = None
-    for t, kind, item in events:
+    for t, _, item in events:
         delay = (t - t0) / speed - (time.monotonic() - wall0)
         if delay > 0:
             time.sleep(delay)
-        if kind == 1:
-            client.send_grid(item, t)  # type: ignore[arg-type]
+        if isinstance(item, OccupancyGrid):
+            client.send_grid(item, t)
             continue
-        row = item  # type: ignore[assignment]
+        row = item
         yaw_rate = 0.0 if prev is None or row[0] <= prev[0] else (row[3] - prev[3]) / (row[0] - prev[0])
         client.send_odometry(Pose2D(row[1], row[2], row[3]), row[4], yaw_rate, t)
         prev = row

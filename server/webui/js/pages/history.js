@@ -2,7 +2,8 @@
 // sorted by a column (server-side), paginated. A row opens the trial's detail page.
 
 import { get, query } from "../api.js";
-import { card, date, field, h, num, OUTCOMES, outcomeBadge } from "../dom.js";
+import { card, date, field, h, num, outcomeBadge } from "../dom.js";
+import { describeOutcome, OUTCOMES, TRIAL_STATES } from "../vocabulary.js";
 
 const COLUMNS = [
   ["id", "#", "id"], ["created_at", "date", "created_at"], ["world", "world", "world"],
@@ -19,8 +20,8 @@ export async function mount(root, { query: hashQuery }) {
   }
   const f = saved.filters;
   const outcome = h("select", { id: "f-outcome" }, h("option", { value: "" }, "any"),
-                    OUTCOMES.map((o) => h("option", { value: o, selected: f.outcome === o }, o)));
-  const state = h("select", { id: "f-state" }, ["", "queued", "running", "done"]
+                    OUTCOMES.map((o) => h("option", { value: o, selected: f.outcome === o, title: describeOutcome(o) }, o)));
+  const state = h("select", { id: "f-state" }, ["", ...TRIAL_STATES]
     .map((o) => h("option", { value: o, selected: f.state === o }, o || "any")));
   const prediction = h("select", { id: "f-prediction" }, h("option", { value: "" }, "any"),
                        models.map((m) => h("option", { value: m.id, selected: f.prediction === m.id }, m.id)));

@@ -2,10 +2,11 @@
 // time, the operator's outcome and notes, a replay link, CSV export of the poses.
 
 import { api, get, put, showInfo } from "../api.js";
-import { card, date, download, field, h, num, OUTCOMES, outcomeBadge } from "../dom.js";
+import { card, date, download, field, h, num, outcomeBadge } from "../dom.js";
 import { replayUrl, viewerInfo } from "../live.js";
 import { clearanceAt, decodeGrid, MapView, rampColor } from "../mapview.js";
 import { linePlot } from "../plot.js";
+import { describeOutcome, OUTCOMES } from "../vocabulary.js";
 
 const POSE_COLUMNS = ["t_s", "x_m", "y_m", "yaw_rad", "v_mps", "delta_rad", "cmd_speed_mps", "cmd_steering_rad", "brake"];
 const CLEARANCE_CAP_M = 3.0;
@@ -61,7 +62,7 @@ export async function mount(root, { args }) {
   // ---------------------------------------------------------------- outcome form
   const outSel = h("select", { id: "operator-outcome" },
     h("option", { value: "" }, `— automatic (${t.automatic_outcome || "none yet"})`),
-    OUTCOMES.map((o) => h("option", { value: o, selected: t.operator_outcome === o }, o)));
+    OUTCOMES.map((o) => h("option", { value: o, selected: t.operator_outcome === o, title: describeOutcome(o) }, o)));
   const notes = h("textarea", { id: "notes", rows: 4, maxlength: 10000 }, t.notes || "");
   const saved = h("span", { id: "outcome-saved", class: "hint" },
                   t.outcome_recorded_at ? `recorded ${date(t.outcome_recorded_at)}` : "");

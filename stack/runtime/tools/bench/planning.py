@@ -193,8 +193,12 @@ def _rrt_case(warm: bool) -> Callable[[], object]:
 
 def _case_smooth() -> Callable[[], object]:
     config = PlannerConfig()
-    items = [(ClearanceChecker(c.result.field, config.rrt.obstacle_radius_m), c.result.rrt.path)
-             for c in _recorded(True)]
+    items = []
+    for c in _recorded(True):
+        raw = c.result.rrt.path
+        if raw is None:  # _recorded keeps successful plans only, which have a raw path
+            raise RuntimeError("bench: a successful plan without a raw RRT path")
+        items.append((ClearanceChecker(c.result.field, config.rrt.obstacle_radius_m), raw))
     it = itertools.cycle(items)
 
     def run() -> object:

@@ -1,0 +1,89 @@
+"""GET /api/vocabulary: the names the API uses for outcomes, trial and experiment states, built-in
+prediction modes and latency modes, each with a short description.
+
+The console fetches this at start-up instead of keeping its own copy of the lists, so the Python
+enums (``stack.runtime.outcome.Outcome``, ``server.tables.TrialState``, ...) are the one
+definition. Learned prediction models are per server: ``GET /api/models``.
+"""
+
+from __future__ import annotations
+
+import typing
+
+from fastapi import APIRouter
+from pydantic import BaseModel, Field
+
+from server.schemas import LatencyMode
+from server.tables import ExperimentState, TrialState
+from stack.runtime.outcome import Outcome
+from stack.runtime.predictors import BUILTIN_DESCRIPTIONS, BUILTIN_MODES
+
+router = APIRouter(tags=["console"])
+
+OUTCOME_DESCRIPTIONS: dict[Outcome, str] = {
+    Outcome.SUCCESS: "reached the goal within the goal tolerance, without a collision",
+    Outcome.COLLISION: "the car's footprint touched an obstacle of the ground truth",
+    Outcome.TIMEOUT: "the trial's time limit passed before the goal was reached",
+    Outcome.PLANNER_FAILURE: "no feasible plan for too long while stopped",
+    Outcome.ABORTED: "an operator or a script stopped the trial",
+    Outcome.ERROR: "a stage raised an exception; the message holds the traceback",
+    Outcome.INTERRUPTED: "the server stopped (or its worker died) while the trial ran; set by the server only",
+}
+TRIAL_STATE_DESCRIPTIONS: dict[TrialState, str] = {
+    TrialState.QUEUED: "waiting for the worker (interactive trials before experiment trials)",
+    TrialState.RUNNING: "the worker runs it now",
+    TrialState.DONE: "ended; it has an outcome, or awaits the operator's (a hardware trial)",
+}
+EXPERIMENT_STATE_DESCRIPTIONS: dict[ExperimentState, str] = {
+    ExperimentState.QUEUED: "its trials wait behind interactive trials",
+    ExperimentState.RUNNING: "some of its trials have run",
+    ExperimentState.DONE: "every trial has ended",
+    ExperimentState.ABORTED: "an operator aborted it; its queued trials ended as aborted",
+}
+LATENCY_DESCRIPTIONS: dict[str, str] = {
+    "measured": "each stage takes its measured compute time (times compute_scale) of simulated time",
+    "budget": "each stage takes a fixed time budget, so the run does not depend on the computer's speed",
+}
+
+
+class OutcomeTerm(BaseModel):
+    name: Outcome
+    description: str
+
+
+class TrialStateTerm(BaseModel):
+    name: TrialState
+    description: str
+
+
+class ExperimentStateTerm(BaseModel):
+    name: ExperimentState
+    description: str
+
+
+class Term(BaseModel):
+    name: str
+    description: str
+
+
+class VocabularyPublic(BaseModel):
+    """Every name, in the order the console shows it."""
+
+    outcomes: list[OutcomeTerm] = Field(description="how a trial ended (automatic, or recorded by an operator)")
+    trial_states: list[TrialStateTerm]
+    experiment_states: list[ExperimentStateTerm]
+    prediction_modes: list[Term] = Field(description="the built-in modes; learned models: GET /api/models")
+    latency_modes: list[Term]
+
+
+@router.get("/vocabulary")
+def vocabulary() -> VocabularyPublic:
+    """The outcome, state, prediction-mode and latency-mode names with a description each (no token)."""
+    return VocabularyPublic(
+        outcomes=[OutcomeTerm(name=o, description=OUTCOME_DESCRIPTIONS.get(o, "")) for o in Outcome],
+        trial_states=[TrialStateTerm(name=s, description=TRIAL_STATE_DESCRIPTIONS.get(s, "")) for s in TrialState],
+        experiment_states=[ExperimentStateTerm(name=s, description=EXPERIMENT_STATE_DESCRIPTIONS.get(s, ""))
+                           for s in ExperimentState],
+        prediction_modes=[Term(name=m, description=BUILTIN_DESCRIPTIONS.get(m, "")) for m in BUILTIN_MODES],
+        latency_modes=[Term(name=m, description=LATENCY_DESCRIPTIONS.get(m, "")) for m in typing.get_args(LatencyMode)],
+    )
