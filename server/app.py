@@ -14,14 +14,14 @@ from importlib import resources
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI, Response
 from fastapi.middleware.cors import CORSMiddleware
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
-from server import db
+from server import db, errors, storage
 from server.hub import Hub
-from server.limits import BodyLimit
+from server.limits import BodyLimit, WrongTokenLimiter
 from server.registry import available_models
 from server.routes import (
     console,
@@ -37,10 +37,10 @@ from server.routes import (
     worlds,
 )
 from server.routes import hardware as hardware_routes
+from server.routes import logs as log_routes
 from server.routes import viewer as viewer_routes
 from server.settings import Settings, resolve_token
 from server.supervisor import Supervisor
-from stack.core import ConfigError, InvalidPoseError, UnknownNameError
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +73,7 @@ def _version() -> str:
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The app for ``settings`` (default: from ``PREDNAV_*`` variables)."""
     settings = settings or Settings.from_env()
+    db.check_database(settings.db_path)  # a bad database or data dir: one clear error, nothing touched
     for d in (settings.home, settings.logs_dir, settings.models_dir):
         d.mkdir(parents=True, exist_ok=True)
     token, generated = resolve_token(settings)
@@ -125,19 +126,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=list(settings.cors_origins),
                            allow_methods=["GET", "POST", "PUT"], allow_headers=["Authorization", "Content-Type"])
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, timeout_s=settings.body_timeout_s)
+    app.state.auth_limiter = WrongTokenLimiter(settings.auth_free_failures, settings.auth_max_backoff_s)
 
-    @app.exception_handler(UnknownNameError)
-    async def _unknown(request: Request, exc: UnknownNameError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "valid": exc.valid}, status_code=422)
-
-    @app.exception_handler(ConfigError)
-    @app.exception_handler(InvalidPoseError)
-    async def _bad_input(request: Request, exc: Exception) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=422)
+    errors.install_handlers(app)  # every input error a 4xx JSON body, never an echo JSON cannot carry
+    errors.document_errors(app)
+    storage.install_handlers(app)  # a full disk -> 507, a hung worker -> 503, as JSON (docs/reliability.md)
 
     for module in (health, status, trials, control, experiments, missions, models, stream, worlds, console,
-                   hardware_routes, viewer_routes, vocabulary):
+                   hardware_routes, viewer_routes, vocabulary, log_routes):
         app.include_router(module.router, prefix="/api")
 
     has_console = (WEBUI_DIR / "index.html").is_file()

@@ -8,6 +8,7 @@ Mutating routes depend on ``RequireToken``: ``Authorization: Bearer <token>``. T
 from __future__ import annotations
 
 import hmac
+import math
 from collections.abc import Iterator
 from typing import Annotated
 
@@ -15,6 +16,7 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
+from server.limits import WrongTokenLimiter
 from server.settings import Settings
 from server.supervisor import Supervisor
 
@@ -37,11 +39,23 @@ async def get_supervisor(request: Request) -> Supervisor:
 
 async def require_token(request: Request,
                   creds: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+    """401 without the right token; 429 while this client waits out its wrong ones (server/limits.py)."""
     if creds is None or creds.scheme.lower() != "bearer":
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "missing bearer token: send 'Authorization: Bearer <token>'",
                             headers={"WWW-Authenticate": "Bearer"})
-    if not hmac.compare_digest(creds.credentials.encode(), request.app.state.token.encode()):
+    limiter: WrongTokenLimiter | None = getattr(request.app.state, "auth_limiter", None)
+    client = request.client.host if request.client is not None else "unknown"
+    if limiter is not None and (wait := limiter.wait_s(client)) > 0:
+        raise HTTPException(status.HTTP_429_TOO_MANY_REQUESTS,
+                            f"too many wrong bearer tokens from {client}: retry in {math.ceil(wait)} s",
+                            headers={"Retry-After": str(math.ceil(wait))})
+    given = creds.credentials.encode("utf-8", "backslashreplace")
+    if not hmac.compare_digest(given, request.app.state.token.encode()):
+        if limiter is not None:
+            limiter.failed(client)
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "wrong bearer token", headers={"WWW-Authenticate": "Bearer"})
+    if limiter is not None:
+        limiter.succeeded(client)
 
 
 SessionDep = Annotated[Session, Depends(get_session)]

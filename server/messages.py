@@ -24,6 +24,8 @@ string, so a misspelt message is a type error, not a command that silently does 
     │   └── ErrorReply(seqs, wall, error)
     └── Event
         ├── Ready(pid)                     the worker imported the runtime and takes requests
+        ├── Heartbeat(pid, mono)           every Settings.worker_hang_timeout_s / 8, from its own thread:
+        │                                  none for the hang timeout and the supervisor kills the worker
         ├── Started(trial_id, wall)
         ├── Status(trial_id, ...)          every replan: the snapshot behind GET /api/status
         ├── Maps(trial_id, t_s, observed, planning)   PNG grids, only when changed, <= 1 Hz
@@ -191,6 +193,14 @@ class Ready:
 
 
 @dataclass(frozen=True, slots=True)
+class Heartbeat:
+    """The worker process still runs and its queues move (server.supervisor's hang watchdog)."""
+
+    pid: int
+    mono: float  # time.monotonic() in the worker when sent [s] (CLOCK_MONOTONIC: one clock per host)
+
+
+@dataclass(frozen=True, slots=True)
 class Started:
     trial_id: int
     wall: float
@@ -295,7 +305,7 @@ class View:
     plan: PlanView | None
 
 
-Event = Ready | Started | Status | Maps | Finished | Failed | Scene | View
+Event = Ready | Heartbeat | Started | Status | Maps | Finished | Failed | Scene | View
 WorkerMessage = Reply | Event
 ViewEvent = Scene | View  # what the supervisor hands to the 3D view (Supervisor.view_sink)
 

@@ -17,7 +17,7 @@ from stack.runtime.predictors import BUILTIN_DESCRIPTIONS, BUILTIN_MODES, Predic
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BUILTIN_DESCRIPTIONS", "ModelInfo", "available_models", "prediction_modes"]
+__all__ = ["BUILTIN_DESCRIPTIONS", "ModelInfo", "available_models", "display_path", "prediction_modes"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,13 +27,33 @@ class ModelInfo:
     id: str
     kind: Literal["builtin", "learned"]
     description: str = ""
-    path: str | None = None  # a learned model's checkpoint
+    path: str | None = None  # a learned model's checkpoint, relative (``display_path``): no server paths shown
     info: dict[str, Any] = field(default_factory=dict)  # registry summary (width, loss, data hash, eval)
 
     @classmethod
-    def of(cls, entry: PredictorEntry) -> ModelInfo:
-        return cls(entry.id, entry.kind, entry.description, str(entry.path) if entry.path is not None else None,
-                   dict(entry.info))
+    def of(cls, entry: PredictorEntry, home: Path | None = None) -> ModelInfo:
+        info = dict(entry.info)
+        if isinstance(info.get("file"), str):
+            info["file"] = display_path(Path(info["file"]), home)
+        return cls(entry.id, entry.kind, entry.description,
+                   display_path(entry.path, home) if entry.path is not None else None, info)
+
+
+def display_path(path: Path, home: Path | None) -> str:
+    """``path`` as a client may see it (issue 22, item 9: no absolute server paths in answers):
+    relative to the data dir (``models/x.pt``), to the installed package (``package:stack/...``),
+    or, for anything else, its file name only."""
+    path = Path(path)
+    roots: list[tuple[Path, str]] = [(Path(home).resolve(), "")] if home is not None else []
+    import stack.core  # the packages' root: stack/core/__init__.py -> its grandparent
+
+    roots.append((Path(stack.core.__file__).resolve().parents[2], "package:"))
+    for root, prefix in roots:
+        try:
+            return prefix + path.resolve().relative_to(root).as_posix()
+        except ValueError:
+            continue
+    return path.name
 
 
 def available_models(home: Path) -> list[ModelInfo]:
@@ -47,7 +67,7 @@ def available_models(home: Path) -> list[ModelInfo]:
     except (PrednavError, OSError):
         log.exception("the model registry of %s cannot be read; offering built-in modes only", home)
         entries = [PredictorEntry(m, "builtin", BUILTIN_DESCRIPTIONS[m]) for m in BUILTIN_MODES]
-    return [ModelInfo.of(e) for e in entries]
+    return [ModelInfo.of(e, home) for e in entries]
 
 
 def prediction_modes(home: Path) -> list[str]:

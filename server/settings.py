@@ -19,6 +19,7 @@ from stack.runtime.missions import MISSIONS_DIR
 log = logging.getLogger(__name__)
 
 ENV_PREFIX = "PREDNAV_"
+MIN_TOKEN_CHARS = 16  # a bearer token shorter than this is refused (a generated one has 43)
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +40,22 @@ class Settings:
     start_worker: bool = True  # False: API only (no trials run); for schema and input tests
     worker_restart_delay_s: float = 0.5  # pause before a crashed worker is restarted
     estop_ack_timeout_s: float = 0.5  # how long POST /api/estop waits for the worker's brake ack
+    # A worker that sends nothing (no heartbeat, no event) for this long is declared hung: it is
+    # killed (the simulated car stops with it; the real car's VESC brakes on its own firmware
+    # command timeout), its trial ends as ``error`` and a new worker starts (docs/reliability.md).
+    worker_hang_timeout_s: float = 0.4  # PREDNAV_WORKER_HANG_TIMEOUT_S
+    # Bytes kept in home/.reserve and released when a write finds the disk full, so that the
+    # results in hand can still be recorded with their cause (0: none). docs/reliability.md
+    storage_reserve_bytes: int = 4 * 1024 * 1024
     start_viewer: bool = False  # run the viser 3D view on viser_port (prednav serve turns it on)
+    # Hostile clients (docs/hostile-input.md). Host names a browser may use to reach /api/stream and
+    # the 3D view besides IP literals and localhost (a DNS-rebinding page sends its own name), and
+    # the bind address of the 3D view (viser checks neither Origin nor Host: loopback by default).
+    allowed_hosts: tuple[str, ...] = ()  # PREDNAV_ALLOWED_HOSTS, comma-separated
+    viser_host: str = "127.0.0.1"  # PREDNAV_VISER_HOST
+    body_timeout_s: float = 10.0  # a request body not complete this long after its headers gets 408
+    auth_free_failures: int = 5  # wrong tokens in a row a client may send before it is made to wait
+    auth_max_backoff_s: float = 30.0  # the longest wait (doubling from 1 s) after wrong tokens [s]
     # The real car (vehicle "vesc"): set either to enable it (server/hardware.py). The file is a
     # racecar.toml (stack/vehicle/vesc; it also says where the mapper bridge listens); the port
     # overrides its [vesc].port. Neither set: vesc trials answer 422.
@@ -61,8 +77,19 @@ class Settings:
             raise ConfigError(f"Settings.v_max_ceiling must be in (0, 20] m/s, got {self.v_max_ceiling}")
         if self.max_body_bytes < 1024:
             raise ConfigError(f"Settings.max_body_bytes must be >= 1024, got {self.max_body_bytes}")
-        if self.token is not None and len(self.token) < 8:
-            raise ConfigError("Settings.token (PREDNAV_TOKEN) must be at least 8 characters")
+        if not 0.05 <= self.worker_hang_timeout_s <= 30:
+            raise ConfigError("Settings.worker_hang_timeout_s (PREDNAV_WORKER_HANG_TIMEOUT_S) must be in "
+                              f"[0.05, 30] s, got {self.worker_hang_timeout_s}")
+        if self.storage_reserve_bytes < 0:
+            raise ConfigError(f"Settings.storage_reserve_bytes must be >= 0, got {self.storage_reserve_bytes}")
+        if self.token is not None and len(self.token) < MIN_TOKEN_CHARS:
+            raise ConfigError(f"Settings.token (PREDNAV_TOKEN) must be at least {MIN_TOKEN_CHARS} characters "
+                              f"(got {len(self.token)}); e.g. python -c 'import secrets; "
+                              f"print(secrets.token_urlsafe(32))'")
+        if not 0.5 <= self.body_timeout_s <= 300:
+            raise ConfigError(f"Settings.body_timeout_s must be in [0.5, 300] s, got {self.body_timeout_s}")
+        if self.auth_free_failures < 1 or not 1 <= self.auth_max_backoff_s <= 3600:
+            raise ConfigError("Settings.auth_free_failures must be >= 1 and auth_max_backoff_s in [1, 3600] s")
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: object) -> Settings:
@@ -72,7 +99,8 @@ class Settings:
         simple = {"HOME": ("home", Path), "TOKEN": ("token", str), "HOST": ("host", str),
                   "PORT": ("port", int), "VISER_PORT": ("viser_port", int),
                   "MISSIONS_DIR": ("missions_dir", Path), "V_MAX_CEILING": ("v_max_ceiling", float),
-                  "HARDWARE_CONFIG": ("hardware_config", Path), "VESC_PORT": ("vesc_port", str)}
+                  "HARDWARE_CONFIG": ("hardware_config", Path), "VESC_PORT": ("vesc_port", str),
+                  "WORKER_HANG_TIMEOUT_S": ("worker_hang_timeout_s", float), "VISER_HOST": ("viser_host", str)}
         for key, value in env.items():
             if not key.startswith(ENV_PREFIX):
                 continue
@@ -85,6 +113,8 @@ class Settings:
                     raise ConfigError(f"{key}={value!r}: expected {conv.__name__}") from None
             elif name == "CORS_ORIGINS":
                 kw["cors_origins"] = tuple(o.strip() for o in value.split(",") if o.strip())
+            elif name == "ALLOWED_HOSTS":
+                kw["allowed_hosts"] = tuple(h.strip().lower() for h in value.split(",") if h.strip())
         kw.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**kw)  # type: ignore[arg-type]
 
@@ -109,6 +139,10 @@ class Settings:
     def token_path(self) -> Path:
         return self.home / "token"
 
+    @property
+    def reserve_path(self) -> Path:
+        return self.home / ".reserve"
+
 
 def resolve_token(settings: Settings) -> tuple[str, bool]:
     """The bearer token: the configured one, else home/token, generated (0600) on first start.
@@ -120,8 +154,11 @@ def resolve_token(settings: Settings) -> tuple[str, bool]:
     path = settings.token_path
     if path.is_file():
         token = path.read_text().strip()
-        if len(token) >= 8:
+        if len(token) >= MIN_TOKEN_CHARS:
             return token, False
+        if token:  # someone wrote a short one by hand: say so rather than replace it behind their back
+            raise ConfigError(f"{path} holds a token of {len(token)} characters; at least {MIN_TOKEN_CHARS} "
+                              f"are needed: write a longer one, or delete the file to have one generated")
         log.warning("%s holds no usable token; generating a new one", path)
     path.parent.mkdir(parents=True, exist_ok=True)
     token = secrets.token_urlsafe(32)

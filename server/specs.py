@@ -114,8 +114,19 @@ def check_world_names(spec: ExperimentSpec) -> None:
 
 
 def check_prediction(mode: str, available: list[str]) -> None:
-    if mode not in available:
-        raise UnknownNameError("prediction mode", mode, available)
+    """The stack's one mode check (the loop and the CLI use it too), on this server's modes."""
+    from stack.runtime.predictors import check_prediction_mode
+
+    check_prediction_mode(mode, available)
+
+
+def check_runnable(needs: list[tuple[str, float]], modes: list[str], ceiling: float) -> None:
+    """The (prediction, v_max) pairs of a mission or experiment can run on this server: every
+    mode exists here (checked first: the fix is a model), every v_max is within the ceiling."""
+    for prediction, _ in needs:
+        check_prediction(prediction, modes)
+    for _, v_max in needs:
+        check_v_max(v_max, ceiling)
 
 
 def check_v_max(v_max: float, ceiling: float) -> None:

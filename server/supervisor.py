@@ -5,7 +5,23 @@ status for ``GET /api/status``, fans messages out through the Hub, records resul
 starts the next queued trial (interactive trials before batch ones, then by id). If the worker
 process dies, its trial is marked ``error`` (its log so far is kept), and a fresh worker is
 started; the API never waits on a trial. E-stop is latched here: while it is engaged nothing new
-starts, and the running trial brakes at its next 50 Hz tick.
+starts, and the running trial brakes at its next 50 Hz tick. The latch is stored durably
+(``safety_state``, synchronous=FULL) before an e-stop or clear is answered, and read back at start:
+a server that crashed latched comes up latched, its queue held.
+
+Faults (docs/reliability.md): a worker that sends nothing (its ``Heartbeat`` included) for
+``Settings.worker_hang_timeout_s`` is hung: it is killed, its trial ends as ``error`` with the
+reason, and a new one starts. A result that cannot be recorded (full disk) is kept in memory and
+retried, the queue held meanwhile (the storage reserve is released to make room); a clear that
+cannot be stored is refused. ``stop()`` drains: nothing new starts, the running trial ends as
+``interrupted``, queued trials stay queued for the next start.
+
+The queue as a state machine (each arrow one committed write; a failed write leaves the state
+before it, and the supervisor retries):
+
+    queued ──dispatch──► running ──result──► done
+       │                    └── result not recorded ──► (in memory: retried; queue held) ──► done
+       └── abort ──► done (aborted)       running at start-up (the server died) ──► done (interrupted)
 
 The worker speaks ``server.messages``: a request that wants an answer gets a fresh id (``seq``)
 and a ``concurrent.futures.Future`` in ``PendingReplies``; the reply naming that id resolves it,
@@ -16,10 +32,12 @@ and a request whose wait times out takes its future with it, so a late reply fin
 from __future__ import annotations
 
 import dataclasses
+import errno
 import itertools
 import logging
 import multiprocessing as mp
 import queue
+import shutil
 import threading
 import time
 from collections.abc import Callable
@@ -27,7 +45,7 @@ from concurrent.futures import CancelledError, Future
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import func, insert, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.hub import Hub
@@ -40,6 +58,7 @@ from server.messages import (
     EstopAck,
     Failed,
     Finished,
+    Heartbeat,
     Maps,
     Ready,
     Reply,
@@ -53,7 +72,8 @@ from server.messages import (
     ViewEvent,
 )
 from server.settings import Settings
-from server.tables import Experiment, ExperimentState, Trial, TrialState, utcnow
+from server.storage import Reserve, StorageError, describe, is_disk_full
+from server.tables import Experiment, ExperimentState, SafetyState, Trial, TrialState, utcnow
 from stack.runtime.outcome import Outcome
 
 log = logging.getLogger(__name__)
@@ -62,6 +82,13 @@ POLL_S = 0.05  # supervisor thread's wait for an event
 QUEUE_POLL_S = 1.0  # how often the queue is looked at without a wake-up
 MAX_RESTART_DELAY_S = 30.0
 SUMMARY_DROP = ("message", "log_path")  # kept in their own columns
+MIN_FREE_BYTES = 1 << 20  # storage is healthy again only with this much free (besides the reserve)
+HEARTBEATS_PER_TIMEOUT = 8  # the worker's heartbeat period is the hang timeout over this
+SHUTDOWN_MESSAGE = "the server shut down while this trial ran; it was stopped and its log up to then is kept"
+
+
+class WorkerUnavailable(RuntimeError):
+    """The worker cannot take a command now (hung, restarting, or no answer in time): a 503, not a 409."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +99,17 @@ class Running:
     prediction: str
     pace: float
     experiment_id: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class Result:
+    """A trial's end as the worker reported it, until it is recorded."""
+
+    trial_id: int
+    outcome: str | None
+    message: str
+    metrics: dict[str, Any] | None
+    model: str | None
 
 
 class PendingReplies:
@@ -128,6 +166,8 @@ class Supervisor:
         self.hub = hub
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
+        self._latch_lock = threading.Lock()  # the latch in memory and on disk change together
+        self._dispatch_lock = threading.Lock()  # a dispatch and the start of draining exclude each other
         self.replies = PendingReplies()
         self._wake = threading.Event()
         self._stopping = threading.Event()
@@ -137,15 +177,27 @@ class Supervisor:
         self._events: Any = None
         self._ready = False
         self._current: Running | None = None
-        self._estop = False
         self._live: dict[str, Any] = {}
         self._maps: dict[str, Any] | None = None
         self._queue_length = 0
         self._fails = 0
+        self._draining = False
+        self._armed = False  # the hang watchdog runs (from the worker's Ready until it dies)
+        self._seen = time.monotonic()  # when the supervisor last read anything from the worker
+        self._hung: str | None = None  # why the current worker was declared hung, until a new one is ready
+        self.hangs = 0
+        self.last_fault: dict[str, Any] | None = None  # the latest worker fault, for health and status
+        self._unrecorded: dict[int, Result] = {}  # results whose write failed, retried in order
+        self._storage_error: str | None = None
+        self.reserve = Reserve(settings.reserve_path, settings.storage_reserve_bytes)
         self.worker_pid: int | None = None
         self.restarts = 0
         self._version = 0  # bumped on every change of what status() shows
         self._status_cache: tuple[int, bytes] = (-1, b"")
+        self._estop, self._latch_stored = self._read_latch()
+        if self._estop:
+            log.warning("the e-stop was engaged when the server last stopped: it stays engaged (queued "
+                        "trials are held) until an operator clears it")
         # The 3D view (server.viser_view) sets this: the worker then sends Scene / View events,
         # which go to it alone (not to the stream); called on this thread, it must not block.
         self.view_sink: Callable[[ViewEvent], None] | None = None
@@ -153,35 +205,95 @@ class Supervisor:
     # ------------------------------------------------------------------ life cycle
 
     def start(self) -> None:
+        self.reserve.ensure()
         self._spawn()
         self._thread = threading.Thread(target=self._run, name="prednav-supervisor", daemon=True)
         self._thread.start()
 
     def stop(self, timeout_s: float = 3.0) -> None:
-        """Stop the worker (its trial is aborted and recorded if it ends in time), then the thread."""
+        """Drain: take no queued trial, stop the worker (its trial ends as ``interrupted`` and is
+        recorded if it ends in time; queued ones stay queued), then stop the thread."""
+        with self._dispatch_lock:
+            self._draining = True
+        self._changed()
         if self._proc is not None and self._proc.is_alive():
             self._commands.put(Stop())
             self._proc.join(timeout_s)
             if self._proc.is_alive():
-                log.warning("worker did not stop in %.0f s; terminating it", timeout_s)
-                self._proc.terminate()
+                log.warning("worker did not stop in %.0f s; killing it", timeout_s)
+                self._proc.kill()
                 self._proc.join(1.0)
+        if self._thread is not None:  # it records what the worker sent before it exited, then ends
+            self._thread.join(3.0)
         self._stopping.set()
         if self._thread is not None:
-            self._thread.join(2.0)
+            self._thread.join(1.0)
 
     def _spawn(self) -> None:
         from server.worker import worker_main
 
         self._commands, self._events = self._ctx.Queue(), self._ctx.Queue()
-        self._ready = False
+        self._ready = self._armed = False
+        heartbeat_s = self.settings.worker_hang_timeout_s / HEARTBEATS_PER_TIMEOUT
         self._proc = self._ctx.Process(target=worker_main, args=(self._commands, self._events,
                                                                  logging.getLogger().getEffectiveLevel()),
-                                       kwargs={"home": self.settings.home}, name="prednav-worker", daemon=True)
+                                       kwargs={"home": self.settings.home, "heartbeat_s": heartbeat_s},
+                                       name="prednav-worker", daemon=True)
         self._proc.start()
         self.worker_pid = self._proc.pid
         self._changed()
         log.info("worker process %d started", self._proc.pid)
+
+    # ------------------------------------------------------------------ the latch, stored
+
+    def _read_latch(self) -> tuple[bool, bool | None]:
+        """(the latch, as stored); a latch that cannot be read comes up engaged (the safe side)."""
+        try:
+            with self.sessions() as s:
+                row = s.get(SafetyState, 1)
+                return (bool(row.estop), bool(row.estop)) if row is not None else (False, None)
+        except Exception as exc:
+            log.error("the stored e-stop latch cannot be read (%s): the server comes up e-stopped", describe(exc))
+            return True, None
+
+    def _write_latch(self, engaged: bool) -> None:
+        """Store the latch with synchronous=FULL (fsync at commit): it survives a crash or power loss."""
+        now = utcnow()
+        values: dict[str, Any] = {"estop": engaged, "changed_at": now, ("engaged_at" if engaged else "cleared_at"): now}
+        engine = self.sessions.kw["bind"]
+        with engine.connect() as conn:
+            prev = int(conn.exec_driver_sql("PRAGMA synchronous").scalar() or 1)
+            conn.exec_driver_sql("PRAGMA synchronous=FULL")
+            try:
+                res = conn.execute(update(SafetyState).where(SafetyState.id == 1).values(**values))
+                if not getattr(res, "rowcount", 0):
+                    conn.execute(insert(SafetyState).values(id=1, **values))
+                conn.commit()
+            finally:
+                conn.rollback()
+                conn.exec_driver_sql(f"PRAGMA synchronous={prev}")
+        self._latch_stored = engaged
+
+    def _persist_latch(self) -> bool:
+        """Store the latch in memory if it is not yet (called with ``_latch_lock`` held); False on failure."""
+        if self._latch_stored == self._estop:
+            return True
+        try:
+            self._write_latch(self._estop)
+            return True
+        except Exception as exc:
+            self._storage_fault(exc, "the e-stop latch could not be stored")
+            if is_disk_full(exc) and self.reserve.release():
+                return self._persist_latch_once()
+            return False
+
+    def _persist_latch_once(self) -> bool:
+        try:
+            self._write_latch(self._estop)
+            return True
+        except Exception as exc:
+            self._storage_fault(exc, "the e-stop latch could not be stored")
+            return False
 
     # ------------------------------------------------------------------ API-facing
 
@@ -193,6 +305,10 @@ class Supervisor:
     def estop_engaged(self) -> bool:
         return self._estop
 
+    @property
+    def storage_error(self) -> str | None:
+        return self._storage_error
+
     def current(self) -> Running | None:
         return self._current
 
@@ -200,21 +316,40 @@ class Supervisor:
         """New work is queued: look at the queue now."""
         self._wake.set()
 
+    def unavailable(self) -> str | None:
+        """Why the worker cannot take a command now, or None."""
+        if self._hung:
+            return f"the worker is not answering ({self._hung}); it is being restarted and its trial ends as error"
+        if self._proc is None:  # never started (an API-only app, or a test's stand-in): requests time out
+            return None
+        if not self.worker_alive:
+            return "the worker process is not running (it is being restarted)"
+        if not self._ready:
+            return "the worker is starting"
+        return None
+
     def status(self) -> dict[str, Any]:
         with self._lock:
             cur, live = self._current, dict(self._live)
+        age = round(time.monotonic() - self._seen, 3) if self._armed else None
         return {
             "state": "running" if cur is not None else "idle", "estop": self._estop,
             "trial_id": cur.trial_id if cur else None, "vehicle": cur.vehicle if cur else None,
             "prediction": cur.prediction if cur else None, "realtime": bool(cur.pace) if cur else None,
-            "queue_length": self._queue_length,
+            "queue_length": self._queue_length, "accepting": not self._draining and self._storage_error is None,
+            "storage": {"ok": self._storage_error is None, "error": self._storage_error,
+                        "unrecorded": sorted(self._unrecorded), "estop_stored": self._latch_stored == self._estop},
             "worker": {"alive": self.worker_alive, "ready": self._ready, "pid": self.worker_pid,
-                       "restarts": self.restarts},
+                       "restarts": self.restarts, "hung": self._hung is not None, "hangs": self.hangs,
+                       "heartbeat_age_s": age, "last_fault": self.last_fault},
             **live,
         }
 
     def status_json(self) -> bytes:
-        """``status()`` as StatusPublic JSON, rebuilt only when something changed (GET /api/status is hot)."""
+        """``status()`` as StatusPublic JSON, rebuilt only when something changed (GET /api/status is hot).
+
+        The heartbeat's age changes all the time; it is shown as of the last rebuild (a hung worker
+        rebuilds it when it is declared hung)."""
         from server.schemas import StatusPublic
 
         version, cached = self._status_cache
@@ -231,33 +366,72 @@ class Supervisor:
         return self._maps
 
     def estop(self) -> dict[str, Any]:
-        """Latch the e-stop; with a trial running, wait (bounded) until its loop commands the brake."""
-        self._estop = True
-        self._changed()
+        """Latch the e-stop; with a trial running, wait (bounded) until its loop commands the brake.
+
+        The brake request goes to the worker first, the latch is stored while the worker brakes."""
+        cur, pending, sent = None, None, time.time()
+        with self._latch_lock:
+            self._estop = True
+            self._changed()
+            cur = self._current
+            if cur is not None and self.unavailable() is None:
+                seq, fut = self.replies.open()
+                sent = time.time()
+                self._commands.put(Estop(seq=seq))
+                pending = (seq, fut)
+            persisted = self._persist_latch()
         self.hub.publish({"type": "estop", "engaged": True})
-        cur = self._current
-        if cur is None or not self._ready:
-            return {"engaged": True, "trial_id": None, "acknowledged": False, "braking": False}
-        sent = time.time()
-        ack = self.request(Estop(), self.settings.estop_ack_timeout_s)
-        if not isinstance(ack, EstopAck):  # None (no answer in time) or an ErrorReply (logged)
-            log.warning("e-stop not acknowledged within %.2f s (the trial may still be setting up); "
-                        "it stays latched", self.settings.estop_ack_timeout_s)
-            return {"engaged": True, "trial_id": cur.trial_id, "acknowledged": False, "braking": False}
-        return {"engaged": True, "trial_id": ack.trial_id, "acknowledged": True, "braking": ack.braking,
+        base: dict[str, Any] = {"engaged": True, "persisted": persisted, "acknowledged": False, "braking": False}
+        if not persisted:
+            base["detail"] = (f"engaged, but not stored ({self._storage_error}); it is retried, and a restart "
+                              "before it is stored would come up unlatched")
+        if cur is None:
+            return {**base, "trial_id": None}
+        if pending is None:
+            return {**base, "trial_id": cur.trial_id, "detail": self.unavailable()}
+        seq, fut = pending
+        try:
+            ack = fut.result(max(0.0, self.settings.estop_ack_timeout_s - (time.time() - sent)))
+        except (TimeoutError, CancelledError):
+            ack = None
+        finally:
+            self.replies.close(seq)
+        if not isinstance(ack, EstopAck):  # None (no answer in time, or the worker died) or an ErrorReply
+            why = self.unavailable() or (f"no brake acknowledgement within {self.settings.estop_ack_timeout_s:g} s "
+                                         "(the trial may still be setting up)")
+            log.warning("e-stop not acknowledged: %s; it stays latched", why)
+            return {**base, "trial_id": cur.trial_id, "detail": why}
+        return {**base, "trial_id": ack.trial_id, "acknowledged": True, "braking": ack.braking,
                 "t_s": ack.t_s, "speed_mps": ack.speed_mps, "latency_ms": round((ack.wall - sent) * 1e3, 3)}
 
     def clear_estop(self) -> None:
-        self._estop = False
-        self._changed()
-        if self._current is not None and self._ready:
+        """Release the latch, stored first: a clear that cannot be stored is refused (StorageError),
+        so that a restart never comes up clear when the operator was told it is engaged."""
+        with self._latch_lock:
+            if self._estop or self._latch_stored is not False:
+                try:
+                    self._write_latch(False)
+                except Exception as exc:
+                    self._storage_fault(exc, "the e-stop clear could not be stored")
+                    raise StorageError(f"the e-stop clear could not be stored ({describe(exc)}); the e-stop "
+                                       "stays engaged: free space in the data dir and clear again") from exc
+            self._estop = False
+            self._changed()
+        if self._current is not None and self.unavailable() is None:
             self.request(Clear(), 1.0)
         self.hub.publish({"type": "estop", "engaged": False})
         self.wake()
 
     def command(self, cmd: TrialCommand) -> bool:
-        """Abort / SetVMax / SetGoal / End (hardware) for the running trial; True when the worker applied it."""
+        """Abort / SetVMax / SetGoal / End (hardware) for the running trial: True when the worker
+        applied it, False when it found no such trial; WorkerUnavailable when it did not answer."""
+        why = self.unavailable()
+        if why is not None:
+            raise WorkerUnavailable(why)
         ack = self.request(cmd, 1.0)
+        if ack is None:
+            raise WorkerUnavailable(self.unavailable() or "the worker did not answer within 1 s; the command "
+                                    "was sent and may still apply")
         return isinstance(ack, Ack) and ack.applied
 
     def request(self, msg: Acked, timeout_s: float) -> Reply | None:
@@ -283,23 +457,36 @@ class Supervisor:
                 except queue.Empty:
                     msg = None
                 if msg is not None:
+                    self._seen = time.monotonic()
                     self._handle(msg)
-                if not self._proc.is_alive() and not self._stopping.is_set():
+                alive = self._proc.is_alive()
+                if self._draining and not alive:
+                    self._worker_died()  # records what it sent; no restart while draining
+                    return
+                if not alive and not self._stopping.is_set():
                     self._worker_died()
+                    continue
+                silent_s = time.monotonic() - self._seen
+                if (msg is None and self._armed and not self._draining
+                        and silent_s > self.settings.worker_hang_timeout_s):
+                    self._worker_hung(silent_s)
                     continue
                 now = time.monotonic()
                 if self._wake.is_set() or now - last_poll > QUEUE_POLL_S:
                     self._wake.clear()
                     last_poll = now
-                    self._dispatch()
+                    if self._retry_storage():
+                        self._dispatch()
             except Exception:  # keep supervising whatever one message or query did
                 log.exception("supervisor loop error")
                 time.sleep(POLL_S)
 
     def _handle(self, msg: object) -> None:
         match msg:
+            case Heartbeat():
+                pass  # its arrival is what counts (``_seen``)
             case Ready(pid=pid):
-                self._ready, self._fails = True, 0
+                self._ready, self._fails, self._armed, self._hung = True, 0, True, None
                 self.worker_pid = pid
                 self._changed()
                 self._wake.set()
@@ -325,10 +512,15 @@ class Supervisor:
                 self.hub.publish({"type": "trial", "trial_id": trial_id, "state": TrialState.RUNNING.value})
             case Finished(trial_id=trial_id, summary=s):
                 outcome = s["outcome"]  # None: a hardware trial awaiting the operator's outcome (server/hardware.py)
-                self._finish(trial_id, None if outcome is None else str(outcome), str(s.get("message") or ""),
-                             {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model"))
+                message = str(s.get("message") or "")
+                if self._draining and outcome == Outcome.ABORTED.value:  # stopped by the shutdown, not by anyone
+                    outcome, message = Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE
+                self._finish(Result(trial_id, None if outcome is None else str(outcome), message,
+                                    {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model")))
             case Failed(trial_id=trial_id, message=message):
-                self._finish(trial_id, Outcome.ERROR.value, message, None, None)
+                if is_disk_full(Exception(message)):  # the trial's log could not be written: hold the queue
+                    self._storage_fault(Exception(message), f"trial {trial_id} failed on storage")
+                self._finish(Result(trial_id, Outcome.ERROR.value, message, None, None))
             case _:
                 log.error("unknown message from the worker, dropped: %r", msg)
 
@@ -342,54 +534,137 @@ class Supervisor:
                 self.hub.publish({"type": "estop_ack", "trial_id": reply.trial_id, "t_s": reply.t_s})
 
     def _dispatch(self) -> None:
-        """Start the next queued trial when idle, not e-stopped and the worker is ready."""
+        """Start the next queued trial when idle, not e-stopped, not draining and the worker is ready."""
+        with self._dispatch_lock:
+            if self._draining:
+                return
+            try:
+                job = self._claim_next()
+            except Exception as exc:  # the claim's write failed: the trial stays queued
+                self._storage_fault(exc, "the next trial could not be started")
+                return
+            if job is None:
+                return
+            run, start = job
+            with self._lock:
+                self._current, self._live = run, {}
+            self._changed()
+            self._commands.put(start)
+        log.info("trial %d started (%s, pace %g)", run.trial_id, run.prediction, run.pace)
+
+    def _claim_next(self) -> tuple[Running, Start] | None:
         with self.sessions.begin() as s:
             queued = s.scalar(select(func.count()).select_from(Trial)
                               .where(Trial.state == TrialState.QUEUED.value)) or 0
             if queued != self._queue_length:
                 self._queue_length = queued
                 self._changed()
-            if self._current is not None or self._estop or not self._ready or not self._queue_length:
-                return
+            if self._current is not None or self._estop or self.unavailable() is not None or not queued:
+                return None
             t = s.scalars(select(Trial).where(Trial.state == TrialState.QUEUED.value)
                           .order_by(Trial.priority, Trial.id).limit(1)).first()
             if t is None:
-                return
+                return None
             self.settings.logs_dir.mkdir(parents=True, exist_ok=True)
             t.state, t.started_at = TrialState.RUNNING.value, utcnow()
             t.log_path = str(self.settings.logs_dir / f"trial-{t.id:06d}.jsonl")
             if t.experiment is not None and t.experiment.state == ExperimentState.QUEUED.value:
                 t.experiment.state = ExperimentState.RUNNING.value
             run = Running(t.id, dict(t.config), t.vehicle, t.prediction, t.pace, t.experiment_id)
-            job = Start(t.id, run.spec, t.log_path, t.pace, estop=self._estop, view=self.view_sink is not None,
-                        vehicle=t.vehicle)
-            self._queue_length -= 1
-        with self._lock:
-            self._current, self._live = run, {}
-        self._changed()
-        self._commands.put(job)
-        log.info("trial %d started (%s, pace %g)", run.trial_id, run.prediction, run.pace)
+            start = Start(t.id, run.spec, t.log_path, t.pace, estop=self._estop, view=self.view_sink is not None,
+                          vehicle=t.vehicle)
+        self._queue_length = max(0, self._queue_length - 1)
+        return run, start
 
-    def _finish(self, trial_id: int, outcome: str | None, message: str, metrics: dict[str, Any] | None,
-                model: str | None) -> None:
-        with self.sessions.begin() as s:
-            t = s.get(Trial, trial_id)
-            if t is not None and t.state != TrialState.DONE.value:
-                t.state, t.outcome, t.message, t.finished_at = TrialState.DONE.value, outcome, message, utcnow()
-                t.metrics, t.model = metrics, model
-                if t.experiment_id is not None:
-                    _close_experiment_if_done(s, t.experiment_id)
+    # ------------------------------------------------------------------ results and storage faults
+
+    def _finish(self, result: Result) -> None:
+        """The trial is over in the worker: it leaves ``current`` whatever the write does."""
         with self._lock:
-            if self._current is not None and self._current.trial_id == trial_id:
+            if self._current is not None and self._current.trial_id == result.trial_id:
                 self._current, self._live = None, {}
         self._changed()
-        self.hub.publish({"type": "trial", "trial_id": trial_id, "state": TrialState.DONE.value, "outcome": outcome,
-                          "awaiting_outcome": outcome is None})
-        log.info("trial %d: %s", trial_id, outcome or "awaiting the operator's outcome")
+        if not self._record(result):
+            self._unrecorded[result.trial_id] = result
+            log.error("trial %d: %s, not recorded yet (%s); retried, and the queue is held meanwhile",
+                      result.trial_id, result.outcome, self._storage_error)
+        self.hub.publish({"type": "trial", "trial_id": result.trial_id, "state": TrialState.DONE.value,
+                          "outcome": result.outcome, "awaiting_outcome": result.outcome is None})
+        log.info("trial %d: %s", result.trial_id, result.outcome or "awaiting the operator's outcome")
         self._wake.set()
 
-    def _worker_died(self) -> None:
-        self._ready = False
+    def _record(self, r: Result, *, reserve: bool = True) -> bool:
+        try:
+            with self.sessions.begin() as s:
+                t = s.get(Trial, r.trial_id)
+                if t is not None and t.state != TrialState.DONE.value:
+                    t.state, t.outcome, t.message, t.finished_at = TrialState.DONE.value, r.outcome, r.message, utcnow()
+                    t.metrics, t.model = r.metrics, r.model
+                    if t.experiment_id is not None:
+                        _close_experiment_if_done(s, t.experiment_id)
+            return True
+        except Exception as exc:
+            self._storage_fault(exc, f"trial {r.trial_id}'s result could not be recorded")
+            if reserve and is_disk_full(exc) and self.reserve.release():
+                return self._record(r, reserve=False)
+            return False
+
+    def _storage_fault(self, exc: BaseException, what: str) -> None:
+        msg = f"{what}: {describe(exc)}"
+        if msg != self._storage_error:
+            log.error("storage fault: %s", msg)
+        self._storage_error = msg
+        self._changed()
+
+    def _retry_storage(self) -> bool:
+        """Retry what could not be written; True when storage is healthy and the queue may move."""
+        if self._storage_error is None:
+            return True
+        for trial_id, r in list(self._unrecorded.items()):
+            if not self._record(r, reserve=False):
+                return False
+            del self._unrecorded[trial_id]
+            log.info("trial %d's result recorded after a storage fault", trial_id)
+        with self._latch_lock:
+            if self._latch_stored != self._estop and not self._persist_latch_once():
+                return False
+        if not self.reserve.ensure():  # no room for the reserve yet: the disk is still (nearly) full
+            return False
+        free = shutil.disk_usage(self.settings.home).free
+        if free < MIN_FREE_BYTES:  # e.g. a trial's log failed while the database still had room
+            self._storage_fault(OSError(errno.ENOSPC, f"only {free} bytes free in {self.settings.home}"),
+                                "waiting for free space")
+            return False
+        log.info("storage healthy again (%s)", self._storage_error)
+        self._storage_error = None
+        self._changed()
+        return True
+
+    # ------------------------------------------------------------------ worker faults
+
+    def _worker_hung(self, silent_s: float) -> None:
+        """No message for the hang timeout: kill the worker (the simulated car stops with it; on the
+        real car its serial commands stop and the VESC's firmware timeout brakes), then restart it."""
+        pid = self.worker_pid
+        reason = (f"the worker process {pid} sent nothing for {silent_s:.2f} s (hang timeout "
+                  f"{self.settings.worker_hang_timeout_s:g} s)")
+        self._hung, self._ready, self._armed = reason, False, False
+        self.hangs += 1
+        self.replies.cancel_all()  # waiting requests answer now: the worker is not answering
+        self._changed()
+        self._proc.kill()
+        self.last_fault = {"kind": "hung", "at": time.time(), "pid": pid, "silent_s": round(silent_s, 3),
+                           "detail": reason + "; it was killed and restarted"}
+        self._changed()
+        self._proc.join(2.0)
+        log.error("%s: declared hung, killed", reason)
+        cur = self._current
+        braked = ("the simulated car stopped with it" if cur is None or cur.vehicle != "vesc" else
+                  "the car's VESC brakes on its firmware command timeout")
+        self._worker_died(cause=f"{reason}: declared hung and killed ({braked}); its log up to then is kept")
+
+    def _worker_died(self, cause: str | None = None) -> None:
+        self._ready = self._armed = False
         self._changed()
         code = self._proc.exitcode
         while True:  # what it sent before it died still counts (a result written just before)
@@ -398,17 +673,25 @@ class Supervisor:
             except (queue.Empty, EOFError, OSError, ValueError):
                 break
         cur = self._current
+        if self._draining:  # the shutdown stopped it: whatever still ran was interrupted, not an error
+            if cur is not None:
+                self._finish(Result(cur.trial_id, Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE, None, None))
+            self.replies.cancel_all()
+            return
         log.error("worker process %s died (exit code %s)%s", self.worker_pid, code,
                   f" while running trial {cur.trial_id}" if cur else "")
+        if cause is None:
+            self.last_fault = {"kind": "died", "at": time.time(), "pid": self.worker_pid, "silent_s": None,
+                               "detail": f"the worker process died (exit code {code})"}
         if cur is not None:
-            self._finish(cur.trial_id, Outcome.ERROR.value,
-                         f"the worker process died (exit code {code}) while running this "
-                         "trial; its log up to then is kept", None, None)
+            self._finish(Result(cur.trial_id, Outcome.ERROR.value, cause or (
+                f"the worker process died (exit code {code}) while running this trial; its log up to then is kept"),
+                None, None))
         self.replies.cancel_all()
         self._fails += 1
         self.restarts += 1
         time.sleep(min(self.settings.worker_restart_delay_s * 2 ** (self._fails - 1), MAX_RESTART_DELAY_S))
-        if not self._stopping.is_set():
+        if not self._stopping.is_set() and not self._draining:
             self._spawn()
 
 

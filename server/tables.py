@@ -13,7 +13,7 @@ from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text
+from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 
@@ -28,6 +28,13 @@ class TrialState(StrEnum):
     QUEUED = "queued"
     RUNNING = "running"
     DONE = "done"
+
+
+class TrialSource(StrEnum):
+    """Where a trial row came from: queued on the server, or recorded by a CLI run when it ended."""
+
+    SERVER = "server"
+    CLI = "cli"
 
 
 class ExperimentState(StrEnum):
@@ -52,6 +59,7 @@ class Experiment(Base):
     n_trials: Mapped[int] = mapped_column(Integer)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     finished_at: Mapped[datetime | None]
+    code_version: Mapped[str | None] = mapped_column(String(100))  # prednav version (+ git describe) that ran it
 
     trials: Mapped[list[Trial]] = relationship(back_populates="experiment")
 
@@ -89,6 +97,12 @@ class Trial(Base):
     started_at: Mapped[datetime | None]
     finished_at: Mapped[datetime | None]
     outcome_recorded_at: Mapped[datetime | None]  # when the operator outcome was set
+    # Who ran it: "server" (queued here, run by the worker) or "cli" (`prednav trial`/`experiment`
+    # wrote it when done, server/history.py); the supervisor only ever picks ``queued`` rows.
+    source: Mapped[str] = mapped_column(String(16), default=TrialSource.SERVER.value,
+                                        server_default=TrialSource.SERVER.value)
+    code_version: Mapped[str | None] = mapped_column(String(100))  # prednav version (+ git describe) that ran it
+    overrides: Mapped[dict[str, Any] | None]  # StackConfig overrides, flat: {"SECTION.FIELD": scalar}
 
     experiment: Mapped[Experiment | None] = relationship(back_populates="trials")
 
@@ -108,3 +122,16 @@ class Model(Base):
     path: Mapped[str | None] = mapped_column(String(500))
     info: Mapped[dict[str, Any] | None]  # registry metadata (config, training data, metrics)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class SafetyState(Base):
+    """The operator's e-stop latch, one row (id 1), written durably (synchronous=FULL) before the
+    e-stop or clear is answered, so that a restart after a crash comes up as the operator left it."""
+
+    __tablename__ = "safety_state"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    estop: Mapped[bool] = mapped_column(Boolean, default=False)
+    changed_at: Mapped[datetime] = mapped_column(default=utcnow)  # when the latch last changed
+    engaged_at: Mapped[datetime | None]  # the last e-stop
+    cleared_at: Mapped[datetime | None]  # the operator's last clear

@@ -64,7 +64,10 @@ class ViserView:
     def start(self) -> None:
         import viser
 
-        self.server = viser.ViserServer(host=self.settings.host, port=self.settings.viser_port,
+        # viser 1.1 checks neither Origin nor Host on its WebSocket and offers no hook to add the
+        # check (server/limits.py does it for /api/stream), so the view binds its own address,
+        # loopback unless PREDNAV_VISER_HOST says otherwise (docs/hostile-input.md)
+        self.server = viser.ViserServer(host=self.settings.viser_host, port=self.settings.viser_port,
                                         label="prednav", verbose=False)
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/ground", width=40.0, height=40.0, cell_size=1.0, section_size=5.0,
@@ -363,8 +366,11 @@ class ViserView:
         xy = (round(float(p[0]), 3), round(float(p[1]), 3))
         err = self.goal_error(xy)
         if err is None:
-            applied = self.supervisor.command(SetGoal(self._live["trial_id"], xy))
-            err = None if applied else "the trial ended"
+            try:
+                applied = self.supervisor.command(SetGoal(self._live["trial_id"], xy))
+                err = None if applied else "the trial ended"
+            except RuntimeError as exc:  # WorkerUnavailable: hung or restarting (docs/reliability.md)
+                err = str(exc)
         if note is not None:
             note.content = f"Goal ({xy[0]:.2f}, {xy[1]:.2f}) " + ("sent." if err is None else f"refused: {err}")
         log.info("goal by click from viewer client %d: %s %s", ev.client_id, xy, err or "sent")

@@ -9,6 +9,11 @@ on the car (server/hardware.py, wall clock); End finishes such a trial for the o
 (its summary's outcome is then None). A request of an unknown type, or one that fails to apply,
 is logged and answered with an ErrorReply.
 
+A heartbeat thread sends ``Heartbeat`` every ``heartbeat_s``: the supervisor kills a worker that
+has sent nothing for ``Settings.worker_hang_timeout_s`` (a stopped or wedged process). The worker
+ignores SIGINT and SIGTERM: a Ctrl-C or a group SIGTERM reaches the server, which drains the queue
+and stops the worker with ``Stop`` so that its trial is recorded, not lost.
+
 The main thread runs one trial at a time; a command thread applies requests to the trial's
 ``Controls`` at once. An e-stop is acknowledged when the loop's 50 Hz tracking tick reads it
 (that tick commands the brake), so the ack time is when the brake took effect. The worker exits
@@ -21,6 +26,7 @@ import logging
 import math
 import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -38,6 +44,7 @@ from server.messages import (
     EstopAck,
     Failed,
     Finished,
+    Heartbeat,
     Maps,
     Outbox,
     Ready,
@@ -56,6 +63,7 @@ log = logging.getLogger(__name__)
 MAP_PERIOD_S = 1.0  # maps go out at most this often (wall clock)
 PATH_POINTS = 60  # the smoothed path is decimated to at most this many points
 PARENT_POLL_S = 0.25  # how often the command thread looks whether the server process still lives
+HEARTBEAT_S = 0.05  # default period of the heartbeat (the supervisor passes its own)
 
 
 class WorkerControls(Controls):
@@ -240,10 +248,20 @@ def _command_thread(commands: Any, events: Outbox, jobs: Jobs, state: _State) ->
             events.put(reply)
 
 
-def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, home: Path) -> None:
+def _heartbeat_thread(events: Outbox, period_s: float) -> None:
+    pid = os.getpid()
+    while True:
+        events.put(Heartbeat(pid, time.monotonic()))
+        time.sleep(period_s)
+
+
+def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, home: Path,
+                heartbeat_s: float = HEARTBEAT_S) -> None:
     """Entry point of the worker process (spawned by the supervisor); ``home`` is the server's data
     dir (Settings.home), whose models the trials' learned prediction modes name."""
     logging.basicConfig(level=log_level, format="%(levelname)s worker %(name)s: %(message)s")
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the server stops the worker (Stop), after draining
+        signal.signal(sig, signal.SIG_IGN)
     from server.specs import spec_from_dict
     from stack.runtime.trial import run_trial  # the heavy import happens before Ready
 
@@ -252,6 +270,8 @@ def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, ho
     threading.Thread(target=_command_thread, args=(commands, events, jobs, state), daemon=True,
                      name="worker-commands").start()
     events.put(Ready(os.getpid()))
+    threading.Thread(target=_heartbeat_thread, args=(events, heartbeat_s), daemon=True,
+                     name="worker-heartbeat").start()
     while True:
         item = jobs.get()
         if item is None:

@@ -176,7 +176,10 @@ def test_installed_server_migrates_serves_the_console_and_runs_trials(installed:
         assert health["status"] == "ok" and health["database"] == "ok"
         with sqlite3.connect(home / "prednav.sqlite") as db:  # Alembic ran from the installed migrations
             (rev,) = db.execute("SELECT version_num FROM alembic_version").fetchone()
-        assert rev.startswith("0001")
+        from alembic.script import ScriptDirectory
+
+        from server import db as checkout_db
+        assert rev == ScriptDirectory.from_config(checkout_db.alembic_config("sqlite://")).get_current_head()
 
         page = c.get("/")
         index = next(installed.rglob("server/webui/index.html"))

@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, Request, status
 
 from server.deps import RequireToken, SettingsDep, SupervisorDep
+from server.errors import AUTH_RESPONSES, ErrorBody
 from server.messages import SetGoal, SetVMax
 from server.schemas import ControlPublic, EstopPublic, GoalUpdate, VMaxUpdate
 from server.specs import check_v_max, spec_from_dict
@@ -17,19 +18,31 @@ from stack.core import OccupancyGrid, Pose2D
 router = APIRouter(tags=["control"])
 
 _grid_lock = threading.Lock()
-NO_TRIAL: dict[int | str, dict[str, Any]] = {409: {"description": "no trial is running"}}
+NO_TRIAL: dict[int | str, dict[str, Any]] = {409: {"description": "no trial is running", "model": ErrorBody}}
+# docs/reliability.md: a worker that cannot answer (hung, restarting) is a 503, never "the trial ended"
+WORKER_DOWN: dict[int | str, dict[str, Any]] = {
+    503: {"description": "the worker is hung or restarting, or did not answer in time; see Retry-After",
+          "model": ErrorBody}}
+NOT_STORED: dict[int | str, dict[str, Any]] = {
+    507: {"description": "the clear could not be stored (e.g. a full disk): the e-stop stays engaged",
+          "model": ErrorBody}}
 
 
-@router.post("/estop", dependencies=[RequireToken])
+@router.post("/estop", dependencies=[RequireToken], operation_id="engageEstop", summary="Engage the e-stop",
+             responses=AUTH_RESPONSES)
 def estop(supervisor: SupervisorDep) -> EstopPublic:
     """Engage the e-stop: the running trial brakes at its next 50 Hz tick (the answer comes when it
-    has, or after a bounded wait) and nothing new starts until it is cleared."""
+    has, or after a bounded wait) and nothing new starts until it is cleared. The latch is stored
+    durably (``persisted``): a restart, even after a crash, comes up engaged. ``detail`` says why
+    the brake was not acknowledged (no trial, a hung or restarting worker, no answer in time)."""
     return EstopPublic.model_validate(supervisor.estop())
 
 
-@router.post("/estop/clear", dependencies=[RequireToken])
+@router.post("/estop/clear", dependencies=[RequireToken], operation_id="clearEstop",
+             summary="Release the e-stop", responses={**AUTH_RESPONSES, **NOT_STORED})
 def clear_estop(supervisor: SupervisorDep) -> EstopPublic:
-    """Release the e-stop: the running trial drives on; queued trials may start."""
+    """Release the e-stop: the running trial drives on; queued trials may start. The clear is
+    stored before it takes effect; one that cannot be stored is refused (507)."""
     supervisor.clear_estop()
     return EstopPublic(engaged=False)
 
@@ -41,7 +54,8 @@ def _running(supervisor: Supervisor) -> Running:
     return cur
 
 
-@router.put("/v_max", dependencies=[RequireToken], responses=NO_TRIAL)
+@router.put("/v_max", dependencies=[RequireToken], responses={**AUTH_RESPONSES, **NO_TRIAL, **WORKER_DOWN},
+            operation_id="setVMax", summary="Change the running trial's speed limit")
 def set_v_max(body: VMaxUpdate, supervisor: SupervisorDep, settings: SettingsDep) -> ControlPublic:
     """Change the running trial's speed limit (taken at its next replan)."""
     check_v_max(body.v_max, settings.v_max_ceiling)
@@ -66,7 +80,8 @@ def _world_grid(request: Request, cur: Running) -> tuple[OccupancyGrid, float]:
         return grid, 0.5 * config.vehicle.width_m
 
 
-@router.put("/goal", dependencies=[RequireToken], responses=NO_TRIAL)
+@router.put("/goal", dependencies=[RequireToken], responses={**AUTH_RESPONSES, **NO_TRIAL, **WORKER_DOWN},
+            operation_id="setGoal", summary="Send the running trial to a new goal")
 def set_goal(body: GoalUpdate, request: Request, supervisor: SupervisorDep) -> ControlPublic:
     """Send the running trial to a new goal, which must be on the map, free and clear of walls (a
     hardware trial's goal is in the mapper's frame and taken as given)."""

@@ -13,28 +13,30 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
+from server.errors import AUTH_RESPONSES, ErrorBody
 from server.messages import Abort
 from server.registry import prediction_modes
-from server.schemas import CellSummaryOut, ExperimentCreate, ExperimentPublic
+from server.schemas import CellSummaryOut, ExperimentCreate, ExperimentProgress, ExperimentPublic, ExperimentSpecOut
 from server.settings import Settings
 from server.specs import (
-    check_prediction,
-    check_v_max,
+    check_runnable,
     check_world_names,
     experiment_from_dict,
     experiment_to_dict,
     load_named_experiment,
     spec_to_dict,
 )
-from server.tables import Experiment, ExperimentState, Trial, TrialState, utcnow
+from server.tables import Experiment, ExperimentState, Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
 from stack.runtime.batch.experiment import summarise
 from stack.runtime.missions import ExperimentSpec, parse_experiment
 from stack.runtime.outcome import Outcome
+from stack.runtime.provenance import code_version, flat_overrides
 
 router = APIRouter(tags=["experiments"])
 
 ExperimentId = Annotated[int, Path(ge=1, le=2**53, description="the experiment's id")]
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such experiment", "model": ErrorBody}}
 MAX_TRIALS = 5000  # per experiment
 CSV_HEADER = ["label", "prediction", "v_max", "successes", "n", "rate", "ci_low", "ci_high", "mean_time_to_goal_s"]
 
@@ -50,10 +52,8 @@ def _spec(body: ExperimentCreate, settings: Settings) -> tuple[ExperimentSpec, s
         spec = parse_experiment(data)
         check_world_names(spec)
         source = "request"
-    modes = prediction_modes(settings.home)
-    for cell in spec.cells:
-        check_prediction(cell.prediction, modes)
-        check_v_max(cell.v_max, settings.v_max_ceiling)
+    check_runnable([(c.prediction, c.v_max) for c in spec.cells], prediction_modes(settings.home),
+                   settings.v_max_ceiling)  # the check GET /api/missions reports in ``error``
     n = spec.trials * len(spec.cells)
     if n > MAX_TRIALS:
         raise ConfigError(f"{n} trials ({len(spec.cells)} cells x {spec.trials}); at most {MAX_TRIALS} per experiment")
@@ -82,43 +82,54 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
                                     .group_by(Trial.state)):
         counts[state] = n
     return ExperimentPublic(id=exp.id, name=exp.name, source=exp.source, state=exp.state, n_trials=exp.n_trials,
-                            progress=counts, cells=_cells(session, exp), spec=exp.spec, created_at=exp.created_at,
-                            finished_at=exp.finished_at)
+                            progress=ExperimentProgress(**counts), cells=_cells(session, exp),
+                            spec=ExperimentSpecOut.model_validate(exp.spec), code_version=exp.code_version,
+                            created_at=exp.created_at, finished_at=exp.finished_at)
 
 
-@router.post("/experiments", status_code=status.HTTP_201_CREATED, dependencies=[RequireToken])
+@router.post("/experiments", status_code=status.HTTP_201_CREATED, dependencies=[RequireToken],
+             operation_id="createExperiment", summary="Queue an experiment", responses=AUTH_RESPONSES)
 def create_experiment(body: ExperimentCreate, session: SessionDep, settings: SettingsDep,
                       supervisor: SupervisorDep) -> ExperimentPublic:
     """Queue every trial of an experiment (a file in missions/, or a matrix/cells body)."""
     spec, source = _spec(body, settings)
     jobs = spec.trial_specs()
     exp = Experiment(name=spec.name, source=source, spec=experiment_to_dict(spec), state=ExperimentState.QUEUED.value,
-                     n_trials=len(jobs))
+                     n_trials=len(jobs), code_version=code_version())
     session.add(exp)
     session.flush()
     session.add_all(Trial(state=TrialState.QUEUED.value, priority=1, name=t.name, vehicle="sim", mission=None,
                           world=t.world.label, v_max=t.v_max, prediction=t.prediction, seed=t.seed, pace=0.0,
                           config=spec_to_dict(t), notes="", message="", experiment_id=exp.id, cell=c,
-                          trial_index=i) for c, i, t in jobs)
+                          trial_index=i, source=TrialSource.SERVER.value, code_version=code_version(),
+                          overrides=flat_overrides(t.config)) for c, i, t in jobs)
     session.commit()
     supervisor.wake()
     return experiment_public(session, exp)
 
 
-@router.get("/experiments")
-def list_experiments(session: SessionDep, limit: Annotated[int, Query(ge=1, le=200)] = 50,
-                     offset: Annotated[int, Query(ge=0, le=10**9)] = 0) -> list[ExperimentPublic]:
+@router.get("/experiments", operation_id="listExperiments", summary="List experiments",
+            description="Experiments, newest first, each with its progress per trial state and its "
+            "Table-I-style summary per cell (success k/n, rate, 95% Wilson interval).")
+def list_experiments(session: SessionDep,
+                     limit: Annotated[int, Query(ge=1, le=200, description="at most this many experiments")] = 50,
+                     offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many (newest first)")] = 0,
+                     ) -> list[ExperimentPublic]:
     rows = session.scalars(select(Experiment).order_by(Experiment.id.desc()).limit(limit).offset(offset)).all()
     return [experiment_public(session, e) for e in rows]
 
 
-@router.get("/experiments/{experiment_id}", responses={404: {"description": "no such experiment"}})
+@router.get("/experiments/{experiment_id}", responses=NOT_FOUND, operation_id="getExperiment",
+            summary="Get an experiment",
+            description="One experiment: its spec, its progress per trial state and the per-cell summary "
+            "over its finished trials (success k/n, rate, 95% Wilson interval, mean time to goal).")
 def get_experiment(experiment_id: ExperimentId, session: SessionDep) -> ExperimentPublic:
     return experiment_public(session, _get(session, experiment_id))
 
 
 @router.get("/experiments/{experiment_id}/summary.csv", response_class=Response,
-            responses={200: {"content": {"text/csv": {}}}, 404: {"description": "no such experiment"}})
+            responses={200: {"content": {"text/csv": {}}, "description": "one row per cell"}, **NOT_FOUND},
+            operation_id="getExperimentSummaryCsv", summary="Experiment summary as CSV")
 def experiment_summary_csv(experiment_id: ExperimentId, session: SessionDep) -> Response:
     """The summary table as CSV (the columns of ``prednav experiment``'s summary.csv)."""
     exp = _get(session, experiment_id)
@@ -133,7 +144,7 @@ def experiment_summary_csv(experiment_id: ExperimentId, session: SessionDep) -> 
 
 
 @router.post("/experiments/{experiment_id}/abort", dependencies=[RequireToken],
-             responses={404: {"description": "no such experiment"}})
+             responses={**AUTH_RESPONSES, **NOT_FOUND}, operation_id="abortExperiment", summary="Abort an experiment")
 def abort_experiment(experiment_id: ExperimentId, session: SessionDep, supervisor: SupervisorDep) -> ExperimentPublic:
     """Queued trials end as ``aborted``; the running one (if it belongs here) is aborted."""
     exp = _get(session, experiment_id)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, status
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
+from server.errors import AUTH_RESPONSES, ErrorBody
 from server.hardware import hardware_info
 from server.messages import End
 from server.routes.trials import TrialId, get_trial_or_404, trial_public
@@ -19,15 +20,16 @@ from server.tables import TrialState
 router = APIRouter(tags=["hardware"])
 
 
-@router.get("/hardware")
+@router.get("/hardware", operation_id="getHardware", summary="Hardware (VESC) configuration")
 def get_hardware(settings: SettingsDep) -> HardwarePublic:
     """Whether vehicle 'vesc' trials can run, and how to configure them when not."""
     return HardwarePublic.model_validate(hardware_info(settings))
 
 
-@router.post("/trials/{trial_id}/end", dependencies=[RequireToken],
-             responses={404: {"description": "no such trial"},
-                        409: {"description": "not a running hardware trial"}})
+@router.post("/trials/{trial_id}/end", dependencies=[RequireToken], operation_id="endTrial",
+             summary="End a running hardware trial",
+             responses={**AUTH_RESPONSES, 404: {"description": "no such trial", "model": ErrorBody},
+                        409: {"description": "not a running hardware trial", "model": ErrorBody}})
 def end_trial(trial_id: TrialId, session: SessionDep, supervisor: SupervisorDep) -> AbortPublic:
     """End a running hardware trial normally (the car brakes); it is then done with no outcome
     (``awaiting_outcome``) until the operator records success or collision with PUT .../outcome."""

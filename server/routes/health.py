@@ -1,4 +1,6 @@
-"""GET /api/health: is the server up, does the database answer, is the worker alive."""
+"""GET /api/health: is the server up, does the database answer, is the worker alive and answering,
+is storage healthy. ``degraded`` (still a 200: the server answers) names what is wrong in the
+``worker`` and ``storage`` fields (docs/reliability.md)."""
 
 from __future__ import annotations
 
@@ -6,13 +8,20 @@ from fastapi import APIRouter, Request
 from sqlalchemy import text
 
 from server.deps import SessionDep, SupervisorDep
-from server.schemas import HealthPublic, WorkerInfo
+from server.schemas import HealthPublic, StorageInfo, WorkerInfo
 
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health")
+@router.get("/health", operation_id="getHealth", summary="Health check",
+            description="Whether the server is up, its database answers, its trial worker is alive and "
+            "storage is healthy; 'degraded' (still a 200) names what is wrong (no token; cheap to poll).")
 def health(request: Request, session: SessionDep, supervisor: SupervisorDep) -> HealthPublic:
     session.execute(text("SELECT 1"))
-    return HealthPublic(status="ok", version=request.app.state.version, database="ok",
-                        worker=WorkerInfo.model_validate(supervisor.status()["worker"]))
+    st = supervisor.status()
+    worker = WorkerInfo.model_validate(st["worker"])
+    storage = StorageInfo.model_validate(st["storage"])
+    runs_worker = request.app.state.settings.start_worker  # without one (API-only), "not alive" is expected
+    bad = (runs_worker and (worker.hung or not worker.alive)) or not storage.ok
+    return HealthPublic(status="degraded" if bad else "ok", version=request.app.state.version, database="ok",
+                        worker=worker, storage=storage, estop=st["estop"])

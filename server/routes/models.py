@@ -25,7 +25,7 @@ def sync_models(session: Session, infos: list[ModelInfo]) -> None:
     session.commit()
 
 
-@router.get("/models")
+@router.get("/models", operation_id="listModels", summary="List prediction models")
 def list_models(session: SessionDep, settings: SettingsDep) -> list[ModelPublic]:
     """The models available now in the server's data dir, in the registry's order (built-in modes first)."""
     infos = available_models(settings.home)

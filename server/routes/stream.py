@@ -10,16 +10,19 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 from collections.abc import AsyncIterator
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect, status
 from fastapi.responses import StreamingResponse
 
 from server.hub import CLOSED, Hub, Message
+from server.limits import browser_may_connect
 from server.schemas import StatusPublic
 
 router = APIRouter(tags=["stream"])
+log = logging.getLogger(__name__)
 
 KEEPALIVE_S = 15.0
 
@@ -56,6 +59,12 @@ async def _messages(hub: Hub, first: list[Message], maps: bool) -> AsyncIterator
 
 @router.websocket("/stream")
 async def stream_ws(websocket: WebSocket, maps: bool = False) -> None:
+    settings = websocket.app.state.settings
+    refused = browser_may_connect(websocket.headers, settings.allowed_hosts, settings.cors_origins)
+    if refused is not None:  # another web page, or a DNS-rebinding one: no live data (403 to the upgrade)
+        log.warning("refused a /api/stream WebSocket: %s", refused)
+        await websocket.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused[:120])
+        return
     await websocket.accept()
     try:
         async for msg in _messages(websocket.app.state.hub, _first(websocket.app, maps), maps):
@@ -65,8 +74,10 @@ async def stream_ws(websocket: WebSocket, maps: bool = False) -> None:
 
 
 @router.get("/stream", response_class=StreamingResponse,
-            responses={200: {"content": {"text/event-stream": {}}, "description": "Server-Sent Events"}})
-async def stream_sse(request: Request, maps: bool = False) -> StreamingResponse:
+            responses={200: {"content": {"text/event-stream": {}}, "description": "Server-Sent Events"}},
+            operation_id="streamEvents", summary="Live stream (Server-Sent Events)")
+async def stream_sse(request: Request, maps: Annotated[bool, Query(description="also send 'maps' messages "
+                     "(observed and planning grids as PNG, at most 1 Hz)")] = False) -> StreamingResponse:
     """Server-Sent Events: ``event: <type>`` and ``data: <json>`` per message."""
 
     async def events() -> AsyncIterator[str]:

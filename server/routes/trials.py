@@ -1,35 +1,54 @@
-"""Trials: create (queued, then run by the worker), list with filters, read, abort, record the
-operator's outcome, stream the telemetry log."""
+"""Trials: create (queued, then run by the worker), list with filters (as JSON pages or one CSV),
+read, abort, record the operator's outcome, stream the telemetry log.
+
+The list holds the server's own trials and those ``prednav trial`` / ``prednav experiment``
+recorded into the same data dir (``source`` "cli"; server/history.py)."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import io
+import json
 from collections.abc import Iterator
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path as FilePath
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Path, Query, Request, status
-from fastapi.responses import StreamingResponse
-from sqlalchemy import func, select
+from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request, status
+from fastapi.responses import Response, StreamingResponse
+from sqlalchemy import ColumnElement, func, select
 from sqlalchemy.orm import Session
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
+from server.errors import AUTH_RESPONSES, ErrorBody
 from server.hardware import HARDWARE_WORLD, build_hardware_trial
 from server.messages import Abort
 from server.registry import prediction_modes
-from server.schemas import AbortPublic, OutcomeUpdate, TrialCreate, TrialPage, TrialPublic
+from server.schemas import (
+    METRIC_FIELDS,
+    AbortPublic,
+    OutcomeUpdate,
+    TrialConfigOut,
+    TrialCreate,
+    TrialMetrics,
+    TrialPage,
+    TrialPublic,
+)
 from server.settings import Settings
-from server.specs import check_prediction, check_v_max, load_named_mission, parse_world, spec_to_dict
-from server.tables import Trial, TrialState, utcnow
+from server.specs import check_runnable, load_named_mission, parse_world, spec_to_dict
+from server.tables import Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
 from stack.runtime.missions import TrialSpec
 from stack.runtime.outcome import Outcome
+from stack.runtime.provenance import code_version, flat_overrides
 
 router = APIRouter(tags=["trials"])
 
 TrialId = Annotated[int, Path(ge=1, le=2**53, description="the trial's id")]
 LOG_CHUNK = 64 * 1024
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such trial", "model": ErrorBody}}
 TrialSort = Literal["id", "-id", "created_at", "-created_at", "v_max", "-v_max", "outcome", "-outcome",
                     "prediction", "-prediction", "world", "-world"]
 
@@ -39,8 +58,11 @@ def trial_public(t: Trial) -> TrialPublic:
         id=t.id, state=t.state, name=t.name, vehicle=t.vehicle, mission=t.mission, world=t.world, v_max=t.v_max,
         prediction=t.prediction, model=t.model, seed=t.seed, realtime=t.pace > 0, outcome=t.effective_outcome,
         automatic_outcome=t.outcome, operator_outcome=t.operator_outcome, notes=t.notes, message=t.message,
-        metrics=t.metrics, has_log=bool(t.log_path and FilePath(t.log_path).is_file()),
-        experiment_id=t.experiment_id, cell=t.cell, trial_index=t.trial_index, config=t.config,
+        metrics=TrialMetrics.model_validate(t.metrics) if t.metrics else None,
+        has_log=bool(t.log_path and FilePath(t.log_path).is_file()),
+        experiment_id=t.experiment_id, cell=t.cell, trial_index=t.trial_index,
+        config=TrialConfigOut.model_validate(t.config), source=t.source, code_version=t.code_version,
+        overrides=t.overrides if t.overrides is not None else flat_overrides(t.config.get("config") or {}),
         created_at=t.created_at, started_at=t.started_at, finished_at=t.finished_at,
         outcome_recorded_at=t.outcome_recorded_at,
         awaiting_outcome=t.state == TrialState.DONE.value and t.effective_outcome is None)
@@ -66,8 +88,7 @@ def build_spec(body: TrialCreate, settings: Settings) -> TrialSpec:
                           ("timeout_s", body.timeout_s), ("latency", body.latency), ("name", body.name or None))
         if v is not None}
     spec = dataclasses.replace(spec, **overrides)
-    check_v_max(spec.v_max, settings.v_max_ceiling)
-    check_prediction(spec.prediction, prediction_modes(settings.home))
+    check_runnable([(spec.prediction, spec.v_max)], prediction_modes(settings.home), settings.v_max_ceiling)
     from stack.runtime.trial import build_world, trial_config
 
     build_world(spec, trial_config(spec))  # the world exists; explicit start/goal are free and on the map
@@ -75,20 +96,24 @@ def build_spec(body: TrialCreate, settings: Settings) -> TrialSpec:
 
 
 @router.post("/trials", status_code=status.HTTP_201_CREATED, dependencies=[RequireToken],
-             responses={422: {"description": "bad input, or vehicle 'vesc' while no VESC is configured"}})
+             operation_id="createTrial", summary="Queue a trial",
+             responses={**AUTH_RESPONSES, 422: {"description": "bad input, or vehicle 'vesc' while no VESC is "
+                                                "configured", "model": ErrorBody}})
 def create_trial(body: TrialCreate, request: Request, session: SessionDep, settings: SettingsDep) -> TrialPublic:
     """Queue one trial; the worker starts it when nothing else runs (real time unless realtime=false)."""
     if body.vehicle == "vesc":  # the car (server/hardware.py); no VESC configured: a 422 that says how
         hw_spec, config = build_hardware_trial(body, settings)
         t = Trial(state=TrialState.QUEUED.value, priority=0, name=hw_spec.name, vehicle="vesc", mission=None,
                   world=HARDWARE_WORLD, v_max=hw_spec.v_max, prediction=hw_spec.prediction, seed=hw_spec.seed,
-                  pace=1.0, config=config, notes="", message="")
+                  pace=1.0, config=config, notes="", message="", overrides={})
     else:
         spec = build_spec(body, settings)
         t = Trial(state=TrialState.QUEUED.value, priority=0, name=spec.name, vehicle=body.vehicle,
                   mission=body.mission.removesuffix(".toml") if body.mission else None, world=spec.world.label,
                   v_max=spec.v_max, prediction=spec.prediction, seed=spec.seed,
-                  pace=1.0 if body.realtime else 0.0, config=spec_to_dict(spec), notes="", message="")
+                  pace=1.0 if body.realtime else 0.0, config=spec_to_dict(spec), notes="", message="",
+                  overrides=flat_overrides(spec.config))
+    t.source, t.code_version = TrialSource.SERVER.value, code_version()
     session.add(t)
     session.commit()
     request.app.state.supervisor.wake()
@@ -99,32 +124,39 @@ def _naive_utc(d: datetime) -> datetime:
     return d.astimezone(UTC).replace(tzinfo=None) if d.tzinfo is not None else d
 
 
-@router.get("/trials")
-def list_trials(
-    session: SessionDep,
-    outcome: Outcome | None = None,
-    state: TrialState | None = None,
-    prediction: Annotated[str | None, Query(max_length=100)] = None,
-    world: Annotated[str | None, Query(max_length=300)] = None,
-    vehicle: Literal["sim", "vesc"] | None = None,
+@dataclass(frozen=True, slots=True)
+class TrialQuery:
+    """The History page's filters, shared by GET /api/trials and GET /api/trials.csv."""
+
+    conditions: tuple[ColumnElement[bool], ...]
+    sort: str
+
+
+def trial_query(
+    outcome: Annotated[Outcome | None, Query(description="the operator's outcome when recorded, else the "
+                                             "automatic one")] = None,
+    state: Annotated[TrialState | None, Query(description="queued, running or done")] = None,
+    prediction: Annotated[str | None, Query(max_length=100, description="the prediction mode asked for")] = None,
+    world: Annotated[str | None, Query(max_length=300, description="the world's label, e.g. l_turn:3")] = None,
+    vehicle: Annotated[Literal["sim", "vesc"] | None, Query(description="simulated or the real car")] = None,
+    source: Annotated[TrialSource | None, Query(description="server (queued here) or cli (recorded by prednav "
+                                                "trial / experiment)")] = None,
     v_max: Annotated[float | None, Query(ge=0, le=100, description="exact v_max [m/s]")] = None,
-    v_max_min: Annotated[float | None, Query(ge=0, le=100)] = None,
-    v_max_max: Annotated[float | None, Query(ge=0, le=100)] = None,
-    experiment_id: Annotated[int | None, Query(ge=1, le=2**53)] = None,
-    created_after: datetime | None = None,
-    created_before: datetime | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+    v_max_min: Annotated[float | None, Query(ge=0, le=100, description="v_max at least [m/s]")] = None,
+    v_max_max: Annotated[float | None, Query(ge=0, le=100, description="v_max at most [m/s]")] = None,
+    experiment_id: Annotated[int | None, Query(ge=1, le=2**53, description="trials of this experiment")] = None,
+    created_after: Annotated[datetime | None, Query(description="created at or after (ISO 8601; naive = UTC)")] = None,
+    created_before: Annotated[datetime | None, Query(description="created at or before (ISO 8601; naive = UTC)")
+                              ] = None,
     sort: Annotated[TrialSort, Query(description="column to order by; a leading '-' for descending")] = "-id",
-) -> TrialPage:
-    """Trials, newest first unless ``sort`` says otherwise. ``outcome`` matches the operator's outcome when
-    recorded, else the automatic one."""
-    conds = []
+) -> TrialQuery:
+    conds: list[ColumnElement[bool]] = []
     if outcome is not None:
         conds.append(func.coalesce(Trial.operator_outcome, Trial.outcome) == outcome.value)
     state_value = state.value if state is not None else None
+    source_value = source.value if source is not None else None
     for col, value in ((Trial.state, state_value), (Trial.prediction, prediction), (Trial.world, world),
-                       (Trial.vehicle, vehicle), (Trial.experiment_id, experiment_id)):
+                       (Trial.vehicle, vehicle), (Trial.experiment_id, experiment_id), (Trial.source, source_value)):
         if value is not None:
             conds.append(col == value)
     if v_max is not None:
@@ -137,22 +169,86 @@ def list_trials(
         conds.append(Trial.created_at >= _naive_utc(created_after))
     if created_before is not None:
         conds.append(Trial.created_at <= _naive_utc(created_before))
-    total = session.scalar(select(func.count()).select_from(Trial).where(*conds)) or 0
+    return TrialQuery(tuple(conds), sort)
+
+
+TrialQueryDep = Annotated[TrialQuery, Depends(trial_query)]
+
+
+def _select_trials(session: Session, q: TrialQuery, limit: int, offset: int) -> list[Trial]:
     key = {"id": Trial.id, "created_at": Trial.created_at, "v_max": Trial.v_max, "prediction": Trial.prediction,
-           "world": Trial.world, "outcome": func.coalesce(Trial.operator_outcome, Trial.outcome)}[sort.lstrip("-")]
-    order = key.desc() if sort.startswith("-") else key.asc()
-    rows = session.scalars(select(Trial).where(*conds).order_by(order, Trial.id.desc())
-                           .limit(limit).offset(offset)).all()
+           "world": Trial.world, "outcome": func.coalesce(Trial.operator_outcome, Trial.outcome)}[q.sort.lstrip("-")]
+    order = key.desc() if q.sort.startswith("-") else key.asc()
+    return list(session.scalars(select(Trial).where(*q.conditions).order_by(order, Trial.id.desc())
+                                .limit(limit).offset(offset)).all())
+
+
+@router.get("/trials", operation_id="listTrials", summary="List trials")
+def list_trials(
+    session: SessionDep,
+    query: TrialQueryDep,
+    limit: Annotated[int, Query(ge=1, le=500, description="page size")] = 50,
+    offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many matching trials")] = 0,
+) -> TrialPage:
+    """Trials (the server's and CLI-recorded ones), newest first unless ``sort`` says otherwise, one page
+    at a time; ``total`` counts every match. ``outcome`` matches the operator's outcome when recorded,
+    else the automatic one."""
+    total = session.scalar(select(func.count()).select_from(Trial).where(*query.conditions)) or 0
+    rows = _select_trials(session, query, limit, offset)
     return TrialPage(items=[trial_public(t) for t in rows], total=total, limit=limit, offset=offset)
 
 
-@router.get("/trials/{trial_id}", responses={404: {"description": "no such trial"}})
+CSV_COLUMNS = ["id", "created_at", "finished_at", "state", "source", "vehicle", "name", "mission", "world", "seed",
+               "v_max", "prediction", "model", "outcome", "automatic_outcome", "operator_outcome", "experiment_id",
+               "cell", "trial_index", "code_version", "overrides", *METRIC_FIELDS, "notes", "message"]
+CSV_MAX_ROWS = 100_000
+
+
+def _csv_row(t: TrialPublic) -> list[object]:
+    m = t.metrics.model_dump() if t.metrics is not None else {}
+    base = t.model_dump(mode="json")
+    out: list[object] = []
+    for col in CSV_COLUMNS:
+        if col == "overrides":
+            out.append(json.dumps(t.overrides, sort_keys=True) if t.overrides else "")
+        elif col in METRIC_FIELDS:
+            out.append("" if m.get(col) is None else m[col])
+        else:
+            out.append("" if base.get(col) is None else base[col])
+    return out
+
+
+@router.get("/trials.csv", response_class=Response, operation_id="exportTrialsCsv",
+            summary="Export trials as CSV",
+            responses={200: {"content": {"text/csv": {}}, "description": "one row per trial, with a header row"}})
+def trials_csv(
+    session: SessionDep,
+    query: TrialQueryDep,
+    limit: Annotated[int, Query(ge=1, le=CSV_MAX_ROWS, description="at most this many rows")] = 10_000,
+    offset: Annotated[int, Query(ge=0, le=10**9, description="skip this many matching trials")] = 0,
+) -> Response:
+    """The trials GET /api/trials lists for the same filters and sort, as one CSV file (columns: the
+    trial's fields, its config overrides as JSON, then its metrics), for a spreadsheet or pandas."""
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(CSV_COLUMNS)
+    for t in _select_trials(session, query, limit, offset):
+        w.writerow(_csv_row(trial_public(t)))
+    return Response(buf.getvalue(), media_type="text/csv",
+                    headers={"Content-Disposition": 'attachment; filename="trials.csv"'})
+
+
+@router.get("/trials/{trial_id}", responses=NOT_FOUND, operation_id="getTrial", summary="Get a trial")
 def get_trial(trial_id: TrialId, session: SessionDep) -> TrialPublic:
+    """One trial: what ran (world, seed, config, code version, model), its state, outcome and metrics."""
     return trial_public(get_trial_or_404(session, trial_id))
 
 
 @router.post("/trials/{trial_id}/abort", dependencies=[RequireToken],
-             responses={404: {"description": "no such trial"}, 409: {"description": "the trial has ended"}})
+             operation_id="abortTrial", summary="Abort a trial",
+             responses={**AUTH_RESPONSES, **NOT_FOUND,
+                        409: {"description": "the trial has ended, or is not running in the worker",
+                              "model": ErrorBody}})
 def abort_trial(trial_id: TrialId, session: SessionDep, supervisor: SupervisorDep) -> AbortPublic:
     """A queued trial ends as ``aborted`` at once; a running one at its loop's next tick."""
     t = get_trial_or_404(session, trial_id)
@@ -170,7 +266,9 @@ def abort_trial(trial_id: TrialId, session: SessionDep, supervisor: SupervisorDe
 
 
 @router.put("/trials/{trial_id}/outcome", dependencies=[RequireToken],
-            responses={404: {"description": "no such trial"}, 409: {"description": "the trial has not ended"}})
+            operation_id="recordTrialOutcome", summary="Record the operator's outcome",
+            responses={**AUTH_RESPONSES, **NOT_FOUND,
+                       409: {"description": "the trial has not ended", "model": ErrorBody}})
 def record_outcome(trial_id: TrialId, body: OutcomeUpdate, session: SessionDep) -> TrialPublic:
     """Record (or override, or with null clear) the operator's outcome of an ended trial, with notes."""
     t = get_trial_or_404(session, trial_id)
@@ -186,7 +284,8 @@ def record_outcome(trial_id: TrialId, body: OutcomeUpdate, session: SessionDep) 
 
 @router.get("/trials/{trial_id}/log", response_class=StreamingResponse,
             responses={200: {"content": {"application/x-ndjson": {}}, "description": "telemetry, JSON lines"},
-                       404: {"description": "no such trial, or no log yet"}})
+                       404: {"description": "no such trial, or no log yet", "model": ErrorBody}},
+            operation_id="getTrialLog", summary="Download a trial's telemetry log")
 def trial_log(trial_id: TrialId, session: SessionDep) -> StreamingResponse:
     """The trial's telemetry log (JSON lines: header, poses, map, prediction, plan, event, result), streamed
     as written so far."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request, status
+from fastapi import APIRouter, HTTPException, Path, Query, Request, status
 from fastapi.responses import RedirectResponse, Response
 from pydantic import BaseModel, Field
 
@@ -23,9 +23,9 @@ class ViewerPublic(BaseModel):
     enabled: bool = Field(description="whether this server runs the 3D view")
     url: str | None = Field(None, description="the view's address for a browser (viser)")
     replay_url: str = Field("/api/trials/{id}/replay", description="open with a trial id to replay it in the view")
-    mode: Literal["live", "replay"] | None = None
-    live_trial_id: int | None = None
-    replay_trial_id: int | None = None
+    mode: Literal["live", "replay"] | None = Field(None, description="live: follows the running trial; replay: a log")
+    live_trial_id: int | None = Field(None, description="the trial the live view follows")
+    replay_trial_id: int | None = Field(None, description="the trial whose log is loaded")
     clients: int = Field(0, description="browsers connected to the view")
 
 
@@ -37,7 +37,9 @@ def _view(request: Request) -> Any:
     return view
 
 
-@router.get("/viewer")
+@router.get("/viewer", operation_id="getViewer", summary="The 3D view",
+            description="Whether this server runs the live 3D view (viser), its address for a browser on "
+            "the host the request came to, its mode (live or replay) and how many browsers watch.")
 def viewer_info(request: Request) -> ViewerPublic:
     view = getattr(request.app.state, "viewer", None)
     if view is None:
@@ -47,8 +49,8 @@ def viewer_info(request: Request) -> ViewerPublic:
 
 @router.get("/trials/{trial_id}/replay", responses={**NO_VIEW, 303: {"description": "to the view"},
                                                      404: {"description": "no such trial, or no log"}},
-            response_model=ViewerPublic)
-def replay_trial(trial_id: int, request: Request,
+            response_model=ViewerPublic, operation_id="replayTrial", summary="Replay a trial in the 3D view")
+def replay_trial(trial_id: Annotated[int, Path(ge=1, le=2**53, description="the trial's id")], request: Request,
                  redirect: Annotated[bool, Query(description="redirect the browser to the view")] = True) -> Response:
     """Load trial ``trial_id``'s log into the 3D view (replay mode, paused at t = 0)."""
     view = _view(request)

@@ -47,36 +47,36 @@ LATENCY_DESCRIPTIONS: dict[str, str] = {
 
 
 class OutcomeTerm(BaseModel):
-    name: Outcome
-    description: str
+    name: Outcome = Field(description="the name the API uses")
+    description: str = Field(description="what it means, in a sentence")
 
 
 class TrialStateTerm(BaseModel):
-    name: TrialState
-    description: str
+    name: TrialState = Field(description="the name the API uses")
+    description: str = Field(description="what it means, in a sentence")
 
 
 class ExperimentStateTerm(BaseModel):
-    name: ExperimentState
-    description: str
+    name: ExperimentState = Field(description="the name the API uses")
+    description: str = Field(description="what it means, in a sentence")
 
 
 class Term(BaseModel):
-    name: str
-    description: str
+    name: str = Field(description="the name the API uses")
+    description: str = Field(description="what it means, in a sentence")
 
 
 class VocabularyPublic(BaseModel):
     """Every name, in the order the console shows it."""
 
     outcomes: list[OutcomeTerm] = Field(description="how a trial ended (automatic, or recorded by an operator)")
-    trial_states: list[TrialStateTerm]
-    experiment_states: list[ExperimentStateTerm]
+    trial_states: list[TrialStateTerm] = Field(description="where a trial is in its life")
+    experiment_states: list[ExperimentStateTerm] = Field(description="where an experiment is in its life")
     prediction_modes: list[Term] = Field(description="the built-in modes; learned models: GET /api/models")
-    latency_modes: list[Term]
+    latency_modes: list[Term] = Field(description="how stage latencies become simulated time")
 
 
-@router.get("/vocabulary")
+@router.get("/vocabulary", operation_id="getVocabulary", summary="Names and what they mean")
 def vocabulary() -> VocabularyPublic:
     """The outcome, state, prediction-mode and latency-mode names with a description each (no token)."""
     return VocabularyPublic(

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from pathlib import Path as FilePath
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Request
@@ -34,17 +35,17 @@ class WorldsPublic(BaseModel):
 
 
 class WorldInfo(BaseModel):
-    spec: str
-    name: str
-    kind: Literal["generator", "map"]
-    source: str
+    spec: str = Field(description="the world's label, as a trial names it")
+    name: str = Field(description="the world's name")
+    kind: Literal["generator", "map"] = Field(description="generated from a seed, or a map file")
+    source: str = Field(description="where it comes from: the generator, or the map file's name")
     resolution: float = Field(description="[m/cell]")
     origin: list[float] = Field(description="pose of cell (0, 0)'s corner [x m, y m, yaw rad]")
     width: int = Field(description="[cells] along x")
     height: int = Field(description="[cells] along y")
     start: list[float] = Field(description="default start [x m, y m, yaw rad]")
     goal: list[float] = Field(description="default goal [x m, y m]")
-    route_length_m: float
+    route_length_m: float = Field(description="length of the reference route start -> goal [m]")
     preview_scale: int = Field(description="pixels per cell of preview.png")
 
 
@@ -67,23 +68,38 @@ def _world(request: Request, text: str) -> tuple[World, WorldSpec]:
     return world, spec
 
 
+def _source(source: str) -> str:
+    """A world's source without the server's absolute paths (a shipped map: relative to the package)."""
+    if not source.startswith("/"):
+        return source
+    from server.registry import display_path
+
+    path, at, seed = source.partition("@")
+    return display_path(FilePath(path), None) + at + seed
+
+
 def _scale(world: World) -> int:
     longest = max(world.grid.width, world.grid.height)
     return max(1, min(4, PREVIEW_MAX_PX // max(longest, 1)))
 
 
-@router.get("/worlds")
+@router.get("/worlds", operation_id="listWorlds", summary="List worlds",
+            description="The world generators (GENERATOR:SEED) and the shipped maps (NAME[@SEED]) a "
+            "trial's world may name.")
 def list_worlds() -> WorldsPublic:
     from stack.runtime.worlds import GENERATORS, shipped_maps
 
     return WorldsPublic(generators=list(GENERATORS), maps=list(shipped_maps()))
 
 
-@router.get("/worlds/{spec}", responses={422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}})
+@router.get("/worlds/{spec}", responses={422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}},
+            operation_id="getWorld", summary="Describe a world",
+            description="A world's grid (resolution, origin, size), its default start and goal and the "
+            "length of its route, as a trial on it would use them.")
 def get_world(spec: WorldSpecParam, request: Request) -> WorldInfo:
     world, parsed = _world(request, spec)
     g, o = world.grid, world.grid.origin
-    return WorldInfo(spec=parsed.label, name=world.name, kind=parsed.kind, source=world.source,
+    return WorldInfo(spec=parsed.label, name=world.name, kind=parsed.kind, source=_source(world.source),
                      resolution=g.resolution, origin=[o.x, o.y, o.yaw], width=g.width, height=g.height,
                      start=[world.start.x, world.start.y, world.start.yaw], goal=[world.goal.x, world.goal.y],
                      route_length_m=round(world.route_length_m, 3), preview_scale=_scale(world))
@@ -91,7 +107,8 @@ def get_world(spec: WorldSpecParam, request: Request) -> WorldInfo:
 
 @router.get("/worlds/{spec}/preview.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}},
-                       422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}})
+                       422: {"description": "not GENERATOR:SEED or a shipped map NAME[@SEED]"}},
+            operation_id="getWorldPreview", summary="World preview (PNG)")
 def world_preview(spec: WorldSpecParam, request: Request) -> Response:
     """The world drawn by ``stack.world.render``: top of the image = the map's +y edge."""
     import cv2

@@ -54,11 +54,11 @@ def _run(args: argparse.Namespace) -> int:
         tqdm.write(f"adapt: {msg}", file=sys.stderr)
 
     def world(name: str, n: int) -> None:
-        bars.setdefault("collect", tqdm(desc="collect", unit="world", file=sys.stderr)).update(1)
+        bars.setdefault("collect", tqdm(desc="collect", unit="world", file=sys.stderr, disable=None)).update(1)
 
     def step(i: int, total: int, loss: float) -> None:
         bar = bars.setdefault("train", tqdm(desc=f"fine-tune {args.id}", unit="step", total=total,
-                                            file=sys.stderr))
+                                            file=sys.stderr, disable=None))
         bar.set_postfix(loss=f"{loss:.4f}")
         bar.update(1)
 

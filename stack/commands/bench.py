@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import sys
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -17,7 +20,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "and print or write p50/p95/p99 latencies in ms. Timings depend on the machine and its "
         "load: run on an idle machine.",
     )
-    p.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON to FILE")
+    # --json FILE was the old spelling of --out FILE (DESIGN.md); still accepted, with a warning
+    p.add_argument("--json", nargs="?", const=True, default=False, metavar="FILE",
+                   help="print only the JSON document to stdout (--json FILE: deprecated spelling of --out FILE)")
+    p.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON document to FILE")
     p.add_argument("--stages", nargs="+", metavar="NAME", help="only these stages (default: all)")
     p.add_argument("--repeats", type=int, default=200, help="timed calls per stage (default 200)")
     p.add_argument("--list", action="store_true", help="list the stage names and exit")
@@ -30,23 +36,25 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from stack.core import ConfigError
     from stack.runtime.tools.bench import all_cases, run_bench
     from stack.runtime.tools.bench.realtime import realtime_factors
 
+    if isinstance(args.json, str):
+        log.warning("bench --json FILE is deprecated: use --json --out FILE (writing %s)", args.json)
+        args.out, args.json = args.out or Path(args.json), True
     if args.warm_start_study:
         from stack.runtime.tools.bench.planning import warm_start_study
 
-        text = json.dumps(warm_start_study(), indent=2)
-        if args.json:
-            args.json.write_text(text + "\n")
-        sys.stdout.write(text + "\n")
+        _emit(json.dumps(warm_start_study(), indent=2), args.out)
         return 0
     if args.list:
-        sys.stdout.write("\n".join(sorted(all_cases())) + "\n")
+        names = sorted(all_cases())
+        sys.stdout.write((json.dumps(names) if args.json else "\n".join(names)) + "\n")
         return 0
     if args.repeats < 5:
-        raise SystemExit("prednav bench: error: --repeats must be >= 5")
-    bar = tqdm(total=len(args.stages or all_cases()), desc="bench", unit="stage", file=sys.stderr)
+        raise ConfigError(f"--repeats must be >= 5, got {args.repeats}")
+    bar = tqdm(total=len(args.stages or all_cases()), desc="bench", unit="stage", file=sys.stderr, disable=None)
 
     def step(name: str) -> None:
         bar.set_postfix_str(name)
@@ -58,9 +66,13 @@ def _run(args: argparse.Namespace) -> int:
         "stages": {k: dataclasses.asdict(v) for k, v in stages.items()},
         "realtime_factor": realtime_factors() if args.stages is None else {},
     }
-    text = json.dumps(result, indent=2)
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
-    sys.stdout.write(text + "\n")
+    _emit(json.dumps(result, indent=2), args.out)
     return 0
+
+
+def _emit(text: str, out: Path | None) -> None:
+    """The JSON document to stdout (the results are always JSON), and to ``out`` when given."""
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + "\n")
+    sys.stdout.write(text + "\n")

@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--depth-filter", choices=("disparity", "depth"), default=None,
                    help="domain of the gradient filter: disparity (the loop's default) or depth (the "
                    "paper's literal reading; README, Deviations). Recorded in the manifest.")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (samples, worlds, manifest path) instead of the summary line")
     add_home_option(p, "datasets: where a bare --out NAME goes")
     p.set_defaults(handler=_run)
 
@@ -43,7 +45,7 @@ def _run(args: argparse.Namespace) -> int:
     from stack.core.config import StackConfig, with_overrides
     from stack.runtime.tools.collect import collect
 
-    bar = tqdm(total=len(args.worlds), desc="collect", unit="world", file=sys.stderr)
+    bar = tqdm(total=len(args.worlds), desc="collect", unit="world", file=sys.stderr, disable=None)
     total = 0
 
     def step(world: str, n: int) -> None:
@@ -58,5 +60,11 @@ def _run(args: argparse.Namespace) -> int:
     out = dataset_path(args.out, resolve_home(args.home))
     summary = collect(args.worlds, out, speed_mps=args.speed, seed=args.seed, config=cfg, progress=step)
     bar.close()
+    if args.json:
+        import json
+
+        sys.stdout.write(json.dumps({"samples": summary.samples, "worlds": summary.worlds, "out": str(out),
+                                     "manifest": str(summary.manifest)}) + "\n")
+        return 0
     sys.stdout.write(f"{summary.samples} samples from {summary.worlds} worlds -> {summary.manifest}\n")
     return 0

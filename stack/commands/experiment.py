@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from stack.commands._history import add_record_option, open_history
 from stack.commands._home import add_home_option, resolve_home
+
+if TYPE_CHECKING:
+    from stack.commands._history import History
+    from stack.runtime.missions import TrialSpec
+
+ROW_KEYS = ("cell", "trial", "label", "world", "prediction", "v_max", "seed")  # a CSV row's, not metrics
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -14,7 +23,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "experiment",
         help="run a batch of trials from an experiment file",
         description="Run every cell x trial of an experiment TOML file in worker processes and write "
-        "trials.csv, summary.md / summary.csv (success k/n, rate, 95%% Wilson interval per cell) "
+        "trials.csv, summary.md / summary.csv (success k/n, rate, 95% Wilson interval per cell) "
         "and success.png to --out. Deterministic for a fixed file.",
         epilog="example:\n  prednav experiment missions/table1.toml --trials 30 --workers 2 --out out/table1",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -27,7 +36,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="local worker processes, or an existing Ray cluster (pip install 'prednav[ray]')")
     p.add_argument("--address", help="Ray cluster address (with --executor ray), e.g. 127.0.0.1:6379")
     p.add_argument("--no-logs", action="store_true", help="do not keep per-trial telemetry logs")
-    add_home_option(p, "the models that learned prediction modes name")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (the cells' summaries and the files written) instead of the table")
+    add_home_option(p, "the models that learned prediction modes name; its trial history")
+    add_record_option(p)
     p.set_defaults(handler=_run)
 
 
@@ -45,7 +57,11 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     spec = load_experiment(args.file, args.trials)
     total = len(spec.cells) * spec.trials
-    bar = tqdm(total=total, desc=spec.name, unit="trial", file=sys.stderr)
+    home = resolve_home(args.home)
+    history = open_history(home, args.record)
+    experiment_id = history.start_experiment(spec, args.file.name) if history is not None else None
+    trials = {(c, i): t for c, i, t in spec.trial_specs()}
+    bar = tqdm(total=total, desc=spec.name, unit="trial", file=sys.stderr, disable=None)
     ok = 0
 
     def step(row: dict) -> None:
@@ -53,11 +69,40 @@ def _run(args: argparse.Namespace) -> int:
         ok += row.get("outcome") == Outcome.SUCCESS.value
         bar.set_postfix(success=f"{ok}/{bar.n + 1}")
         bar.update(1)
+        if history is not None:  # each trial as it ends, so the console's History fills during the batch
+            _record(history, experiment_id, trials[(row["cell"], row["trial"])], row, args.out, not args.no_logs)
 
-    cells = run_experiment(spec, args.out, workers=args.workers, executor=args.executor,
-                           address=args.address, keep_logs=not args.no_logs, progress=step,
-                           home=resolve_home(args.home))
-    bar.close()
+    aborted = True
+    try:
+        cells = run_experiment(spec, args.out, workers=args.workers, executor=args.executor,
+                               address=args.address, keep_logs=not args.no_logs, progress=step, home=home)
+        aborted = False
+    finally:
+        bar.close()
+        if history is not None and experiment_id is not None:
+            history.finish_experiment(experiment_id, aborted=aborted)
+            history.close()
+    if args.json:
+        import dataclasses
+        import json
+
+        files = [str(args.out / n) for n in ("trials.csv", "summary.md", "summary.csv", "success.png")]
+        sys.stdout.write(json.dumps({"experiment": spec.name, "out": str(args.out), "files": files,
+                                     "cells": [dataclasses.asdict(c) for c in cells]}) + "\n")
+        return 0 if cells else 1
     sys.stdout.write((args.out / "summary.md").read_text())
     sys.stdout.write(f"\nwrote {args.out}/trials.csv, summary.md, summary.csv, success.png\n")
     return 0 if cells else 1
+
+
+def _record(history: History, experiment_id: int | None, spec: TrialSpec, row: dict[str, Any], out: Path,
+            keep_logs: bool) -> None:
+    """One finished batch trial (its CSV row) into the trial history."""
+    from stack.runtime.provenance import TrialProvenance
+
+    log_path = out / "logs" / f"cell{row['cell']:02d}_trial{row['trial']:03d}.jsonl"
+    summary = {k: v for k, v in row.items() if k not in ROW_KEYS}
+    summary["log_path"] = str(log_path) if keep_logs and log_path.is_file() else None
+    now = datetime.now(UTC).replace(tzinfo=None)
+    history.record_trial(spec, summary, TrialProvenance.of(spec), started_at=now, finished_at=now,
+                         experiment_id=experiment_id, cell=row["cell"], trial_index=row["trial"])

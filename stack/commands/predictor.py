@@ -125,7 +125,7 @@ def _window_bar(total: int, desc: str) -> tuple[Any, Callable[[int, int], None]]
     """A progress bar over ``total`` windows and the (done, total) callback that advances it."""
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="window", file=sys.stderr)
+    bar = tqdm(total=total, desc=desc, unit="window", file=sys.stderr, disable=None)
     last = 0
 
     def step(done: int, _total: int) -> None:
@@ -213,7 +213,7 @@ def _report(args: argparse.Namespace) -> int:
             raise SystemExit(f"prednav predictor-report: error: --sets wants NAME=DIR[,DIR], got {item!r}")
         sets[name] = [dataset_path(d, home) for d in dirs.split(",")]
     results: dict[str, dict[str, object]] = {}
-    for name, dirs in tqdm(sets.items(), desc="report", unit="set", file=sys.stderr):
+    for name, dirs in tqdm(sets.items(), desc="report", unit="set", file=sys.stderr, disable=None):
         data = WindowDataset(dirs)
         per: dict[str, object] = {"samples": len(data), "hash": data.summary()["hash"]}
         margins: dict[str, object] = {}

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--hardware-config", type=Path, metavar="FILE", help="a racecar.toml (VESC, safety, mapper "
                    "bridge; docs/hardware.md): enables vehicle 'vesc' trials; env PREDNAV_HARDWARE_CONFIG")
     p.add_argument("--access-log", action="store_true", help="log every HTTP request (off: status polling is chatty)")
-    p.set_defaults(handler=_run)
+    p.set_defaults(handler=_run, quiet=False)  # a service: its INFO lines (address, token file) are its output
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -33,6 +33,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="batches over which batch norm's statistics are re-estimated after each epoch "
                    "(default 50; 0 keeps the moving averages)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--json", action="store_true", help="print the registered model's entry as one JSON object")
     add_home_option(p, "models, datasets: the model is registered there")
 
 
@@ -91,7 +92,7 @@ def _train(args: argparse.Namespace) -> int:
         pred = dataclasses.replace(pred, width=args.width, input_prior=args.input_prior)
     if args.beta is not None:
         pred = dataclasses.replace(pred, cb_beta=args.beta)
-    bar = tqdm(desc=args.id, unit="step", file=sys.stderr)
+    bar = tqdm(desc=args.id, unit="step", file=sys.stderr, disable=None)
 
     def step(i: int, total: int, loss: float) -> None:
         bar.total = total
@@ -101,7 +102,10 @@ def _train(args: argparse.Namespace) -> int:
     info = train_model(data, args.id, prediction=pred, train=train, home=home, base=args.base,
                        progress=step)
     bar.close()
-    sys.stdout.write(json.dumps(info.public(), indent=2) + "\n")
+    if args.json:
+        sys.stdout.write(json.dumps(info.public()) + "\n")
+    else:
+        sys.stdout.write(f"registered {info.id} -> {info.path}\n")
     return 0
 
 

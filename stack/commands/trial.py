@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import time
+from datetime import UTC, datetime
 from pathlib import Path
 
+from stack.commands._history import add_record_option, open_history
 from stack.commands._home import add_home_option, resolve_home
 from stack.core import ConfigError
 
@@ -47,7 +51,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="stage latencies: measured compute times or fixed budgets")
     p.add_argument("--log", type=Path, metavar="FILE", help="write the telemetry log (JSON lines) here")
     p.add_argument("--json", action="store_true", help="print one JSON object with the outcome and metrics")
-    add_home_option(p, "the models that --prediction MODEL_ID names")
+    add_home_option(p, "the models that --prediction MODEL_ID names; its trial history")
+    add_record_option(p)
     p.set_defaults(handler=_run)
 
 
@@ -82,11 +87,26 @@ def _spec(args: argparse.Namespace):  # -> TrialSpec
 
 def _run(args: argparse.Namespace) -> int:
     from stack.runtime.outcome import Outcome
+    from stack.runtime.provenance import TrialProvenance
     from stack.runtime.trial import run_trial
 
     spec = _spec(args)
-    result = run_trial(spec, log_path=args.log, home=resolve_home(args.home))
-    summary = result.summary()
+    home = resolve_home(args.home)
+    provenance = TrialProvenance.of(spec, args.mission.stem if args.mission is not None else None)
+    history = open_history(home, args.record)
+    log_path = args.log
+    if log_path is None and history is not None:  # a recorded trial keeps its log where the server's go
+        history.logs_dir.mkdir(parents=True, exist_ok=True)
+        log_path = history.logs_dir / f"cli-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.jsonl"
+    started_at = datetime.now(UTC).replace(tzinfo=None)
+    try:
+        result = run_trial(spec, log_path=log_path, home=home)
+        summary: dict[str, object] = {**result.summary(), **provenance.as_dict(), "trial_id": None}
+        if history is not None:
+            summary["trial_id"] = history.record_trial(spec, summary, provenance, started_at=started_at)
+    finally:
+        if history is not None:
+            history.close()
     if args.json:
         sys.stdout.write(json.dumps(summary) + "\n")
     else:
@@ -98,4 +118,6 @@ def _run(args: argparse.Namespace) -> int:
             f"{m.realtime_factor:.1f}x real time\n")
         if result.message and result.outcome is not Outcome.SUCCESS:
             sys.stdout.write(result.message.rstrip() + "\n")
+        if summary["trial_id"] is not None:
+            sys.stdout.write(f"recorded as trial {summary['trial_id']} in {home / 'prednav.sqlite'}\n")
     return 0

@@ -447,11 +447,14 @@ class RRTConfig:
     # car points: max(lead_in_min_m, v * lead_in_time_s), 0 disables it.
     lead_in_min_m: float = 1.0
     lead_in_time_s: float = 0.4
+    # Deviation (stack/planning/guide.py, README): when RRT finds no path in its budget, a grid
+    # route on cells this size [m] over the same clearance test stands in for it; 0 disables it.
+    guide_cell_m: float = 0.1
 
     def __post_init__(self) -> None:
         _positive(self, "max_time_s", "max_iterations", "obstacle_radius_m", "range_m",
                   "goal_tolerance_m")
-        _nonnegative(self, "bounds_margin_m", "lead_in_min_m", "lead_in_time_s")
+        _nonnegative(self, "bounds_margin_m", "lead_in_min_m", "lead_in_time_s", "guide_cell_m")
         if not 0 <= self.goal_bias <= 1:
             raise ConfigError(f"RRTConfig.goal_bias must be in [0, 1], got {self.goal_bias}")
 
@@ -700,6 +703,34 @@ class HardwareConfig:
         if self.vesc.link_timeout_s + self.safety.watchdog_period_s >= self.safety.brake_bound_s:
             raise ConfigError("HardwareConfig: vesc.link_timeout_s + safety.watchdog_period_s must be "
                               "< safety.brake_bound_s")
+
+
+@dataclass(frozen=True, slots=True)
+class PairsConfig:
+    """Benchmark start/goal pairs on real maps (stack/world/pairs.py, ``prednav world pairs``).
+
+    Routes a user would drive in a building: 15-35 m along the free space, at least 1.25 x the
+    straight line (so there is a turn or a detour between start and goal), every route point
+    ``clearance_m`` from anything not known free (unknown and off-map cells count as occupied:
+    a SLAM map's unknown is not free space). 0.45 m leaves the car (circumradius 0.31 m) room
+    for the DT's 0.35 m obstacle radius plus a few centimetres of tracking error.
+    """
+
+    min_geodesic_m: float = 15.0
+    max_geodesic_m: float = 35.0
+    min_detour: float = 1.25  # geodesic / straight-line distance, at least
+    clearance_m: float = 0.45  # along the whole route [m]
+    min_separation_m: float = 3.0  # two pairs whose starts and goals both lie closer are one route
+    attempts_per_pair: int = 40  # start draws before the picker gives up on one more pair
+
+    def __post_init__(self) -> None:
+        _positive(self, "min_geodesic_m", "max_geodesic_m", "clearance_m", "attempts_per_pair")
+        _nonnegative(self, "min_separation_m")
+        if self.min_geodesic_m > self.max_geodesic_m:
+            raise ConfigError(f"PairsConfig: min_geodesic_m ({self.min_geodesic_m}) must be <= "
+                              f"max_geodesic_m ({self.max_geodesic_m})")
+        if self.min_detour < 1.0:
+            raise ConfigError(f"PairsConfig.min_detour must be >= 1, got {self.min_detour}")
 
 
 @dataclass(frozen=True, slots=True)

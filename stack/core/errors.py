@@ -9,6 +9,7 @@ status enum, not exceptions. Exceptions are for bad input and bugs::
     ├── InvalidPoseError         a start/goal pose is off the map or inside an obstacle
     ├── UnknownNameError (KeyError)  a registry lookup failed; the message lists valid names
     ├── ModelError               a model file is missing, corrupt or does not match its config
+    ├── LogFormatError (ValueError)  a trial log cannot be read (no header, unknown schema_version)
     └── VehicleLinkError         the link to the car (VESC serial port, mapper socket) cannot be used
 """
 
@@ -48,6 +49,10 @@ class UnknownNameError(PrednavError, KeyError):
 
 class ModelError(PrednavError):
     """A predictor model file is missing, corrupt, or does not match its config."""
+
+
+class LogFormatError(PrednavError, ValueError):
+    """A trial log (JSON lines, docs/log_format.md) is malformed or of an unsupported schema_version."""
 
 
 class VehicleLinkError(PrednavError):

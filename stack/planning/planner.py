@@ -26,6 +26,7 @@ from stack.core import DistanceField, OccupancyGrid, Path, Pose2D
 from stack.core.config import ClearanceConfig, RRTConfig, SmoothingConfig, StackConfig
 from stack.planning.clearance import ClearanceChecker, build_clearance, crop_grid
 from stack.planning.g2cbs import SmoothedPath, smooth
+from stack.planning.guide import guide_path
 from stack.planning.horizon import HorizonPoint, horizon_point
 from stack.planning.prune import prune
 from stack.planning.rrt import RRTResult, RRTStatus, admit_start, solve_rrt
@@ -134,8 +135,10 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
             and math.hypot(*(previous.goal_xy - goal)) <= config.rrt.goal_tolerance_m):
         prev_path = previous.rrt.path
     lead = _lead_in(problem, goal, checker, config)
-    raw = solve_rrt(checker, start if lead is None else lead, goal, config.rrt, rng, bounds=(lo, hi),
-                    previous_path=prev_path)
+    rrt_start = start if lead is None else lead
+    raw = solve_rrt(checker, rrt_start, goal, config.rrt, rng, bounds=(lo, hi), previous_path=prev_path)
+    if raw.status is RRTStatus.FAILED and config.rrt.guide_cell_m > 0:
+        raw = _guided(raw, checker, rrt_start, goal, config.rrt.guide_cell_m)
     if lead is not None and raw.path is not None:
         raw = dataclasses.replace(raw, path=np.vstack([start, raw.path]))
     status = _FROM_RRT[raw.status]
@@ -162,6 +165,17 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     t5 = time.perf_counter()
     timings = PlanTimings(t_clear, raw.time_s, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
     return PlanResult(status, goal, dist, raw, timings, problem.t_s, pruned, smoothed, path, target)
+
+
+def _guided(raw: RRTResult, checker: ClearanceChecker, start: NDArray[np.float64], goal: NDArray[np.float64],
+            cell_m: float) -> RRTResult:
+    """RRT's failed result, or the grid guide's path in its place (stack/planning/guide.py)."""
+    t0 = time.perf_counter()
+    path = guide_path(admit_start(checker, start) or checker, start, goal, cell_m)
+    spent = raw.time_s + time.perf_counter() - t0
+    if path is None:
+        return dataclasses.replace(raw, time_s=spent)
+    return dataclasses.replace(raw, status=RRTStatus.SOLVED, path=path, time_s=spent, guided=True)
 
 
 def _lead_in(problem: PlanningProblem, goal: NDArray[np.float64], checker: ClearanceChecker,

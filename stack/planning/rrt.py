@@ -68,6 +68,7 @@ class RRTResult:
     reused: bool = False  # the previous path was still valid to the goal and returned as is
     seed_states: int = 0  # start states given to OMPL (robot + warm chain)
     start_relaxed: bool = False  # the start was closer than obstacle_radius_m to an obstacle
+    guided: bool = False  # RRT failed; the path is the grid guide's (stack/planning/guide.py)
 
     @property
     def ok(self) -> bool:

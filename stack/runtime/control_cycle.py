@@ -55,7 +55,7 @@ class CycleResult:
             "status": p.status.value,
             "dt_status": self.transcription.status.value if self.transcription else None,
             "rrt": p.rrt.path, "rrt_iterations": p.rrt.iterations, "warm": p.rrt.warm_started,
-            "reused": p.rrt.reused, "smoothed": smoothed,
+            "reused": p.rrt.reused, "guided": p.rrt.guided, "smoothed": smoothed,
             "trajectory": self.trajectory.states if self.trajectory is not None else None,
             "dt": self.trajectory.dt if self.trajectory is not None else None,
             "horizon": p.horizon.xy if p.horizon is not None else None,

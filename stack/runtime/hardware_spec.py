@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from stack.core import ConfigError
 from stack.runtime.loop import Controls
-from stack.runtime.outcome import Outcome, TrialMetrics
+from stack.runtime.outcome import FailureReason, Outcome, TrialMetrics
 
 
 class HardwareControls(Controls):
@@ -52,6 +52,7 @@ class HardwareTrialResult:
     model: str
     log_path: str | None
     message: str = ""
+    reason: FailureReason | None = None  # None when it ended normally (the operator judges) or succeeded
 
     def summary(self) -> dict[str, object]:
         """The flat dict the server stores: the keys of TrialResult.summary() plus ``goal_reached``
@@ -67,5 +68,6 @@ class HardwareTrialResult:
                 "mean_tracking_error_m": round(m.mean_tracking_error_m, 3),
                 "max_tracking_error_m": round(m.max_tracking_error_m, 3),
                 "model": self.model, "log_path": self.log_path, "message": self.message,
+                "reason": self.reason.value if self.reason is not None else None,
                 "stage_latency_ms": {k: {"p50": round(v.p50_ms, 3), "p95": round(v.p95_ms, 3),
                                           "max": round(v.max_ms, 3)} for k, v in m.stage_latency.items()}}

@@ -32,17 +32,18 @@ import math
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
-from stack.core import DriveCommand, OccupancyGrid, Pose2D, State
+from stack.core import OCCUPIED, UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
 from stack.core.config import StackConfig
 from stack.core.interfaces import MapPredictor
+from stack.planning.planner import PlanStatus
 from stack.runtime.control_cycle import ControlCycle, CycleResult
 from stack.runtime.latency import LatencyRecorder
-from stack.runtime.outcome import Outcome, TrialMetrics
+from stack.runtime.outcome import FailureReason, Outcome, TrialMetrics
 from stack.runtime.recorder import BRAKE, LiveStatus, MapUpdate, TrialRecorder
 
 __all__ = ["AutonomyLoop", "Clock", "Controls", "Ending", "LiveStatus", "MapUpdate", "Platform", "Sighting",
@@ -51,6 +52,8 @@ __all__ = ["AutonomyLoop", "Clock", "Controls", "Ending", "LiveStatus", "MapUpda
 log = logging.getLogger(__name__)
 
 EPS_S = 1e-9  # an event due within this of now is due now
+STUCK_WINDOW_S = 10.0  # a timeout is "stuck" when the car moved less than STUCK_DISTANCE_M in this
+STUCK_DISTANCE_M = 1.0
 
 
 class Controls:
@@ -79,6 +82,7 @@ class Ending:
     outcome: Outcome | None
     message: str = ""
     time_to_goal_s: float | None = None  # set when the goal was reached
+    reason: FailureReason | None = None  # why it did not succeed (None: success, or for the operator)
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,6 +220,8 @@ class AutonomyLoop(Generic[R]):
         self.active: CycleResult | None = None  # the plan being tracked
         self.command = BRAKE  # the latest command sent to the car
         self._no_plan_since: float | None = 0.0  # no usable plan since then (None: there is one)
+        self._last_plan: CycleResult | None = None  # the latest cycle whose output the loop used
+        self._trace: list[tuple[float, float, float]] = []  # (t, x, y) once a second: stuck or slow
 
     def run(self) -> R:
         """Run until an ending; errors of a stage end the trial as error (traceback in the message)."""
@@ -226,7 +232,7 @@ class AutonomyLoop(Generic[R]):
                 self.platform.start()
                 ending = self._run()
             except Exception:
-                ending = Ending(Outcome.ERROR, traceback.format_exc())
+                ending = Ending(Outcome.ERROR, traceback.format_exc(), reason=FailureReason.STAGE_ERROR)
                 log.error("trial error:\n%s", ending.message)
             finally:
                 self.platform.close()
@@ -262,6 +268,7 @@ class AutonomyLoop(Generic[R]):
                 self._replan(t)
                 self._publish(t)
             for plan in self.plans.ready(t):
+                self._last_plan = plan
                 if plan.gains is not None:  # a new plan, or the braking fallback of a failed one
                     self.active = plan
                 if plan.ok:
@@ -333,7 +340,7 @@ class AutonomyLoop(Generic[R]):
 
     def _requested(self, t: float) -> Ending | None:
         if self.controls.abort:
-            return Ending(Outcome.ABORTED, "aborted by request")
+            return Ending(Outcome.ABORTED, "aborted by request", reason=FailureReason.ABORTED)
         if self.controls.end:
             return self.platform.judge(False, t)
         return None
@@ -341,19 +348,67 @@ class AutonomyLoop(Generic[R]):
     def _check(self, t: float, wall_deadline: float) -> Ending | None:
         loop = self.cfg.loop
         if (ending := self.platform.check(t)) is not None:
+            if ending.outcome is Outcome.COLLISION:
+                return replace(ending, reason=self._collision_reason())
             return ending
         truth = self.platform.truth()
+        if truth is not None and (not self._trace or t - self._trace[-1][0] >= 1.0):
+            self._trace.append((t, truth.x, truth.y))
         if truth is not None and math.hypot(truth.x - self.goal_xy[0],
                                             truth.y - self.goal_xy[1]) <= loop.goal_tolerance_m:
             return self.platform.judge(True, t)
         if t >= self.timeout_s:
-            return Ending(Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s")
+            return Ending(Outcome.TIMEOUT, f"goal not reached within {self.timeout_s:g} s",
+                          reason=self._timeout_reason(t))
         if (self._no_plan_since is not None and t - self._no_plan_since >= loop.planner_failure_s
                 and abs(truth.v if truth is not None else 0.0) < 0.1):
-            return Ending(Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s")
+            return Ending(Outcome.PLANNER_FAILURE, f"no feasible plan for {loop.planner_failure_s:g} s",
+                          reason=self._planner_failure_reason())
         if time.perf_counter() > wall_deadline:
-            return Ending(Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs")
+            return Ending(Outcome.ERROR, "wall-clock deadline exceeded: a stage hangs",
+                          reason=FailureReason.WALL_DEADLINE)
         return None
+
+    # ------------------------------------------------------------------ failure reasons
+
+    def _planner_failure_reason(self) -> FailureReason:
+        """The last manoeuvre spent, else what the latest cycle failed at (RRT or the DT)."""
+        if self.cfg.recovery.enabled and self.cycle.recoveries >= self.cfg.recovery.max_attempts:
+            return FailureReason.RECOVERY_EXHAUSTED
+        last = self._last_plan
+        if last is None or last.plan.status is PlanStatus.FAILED:
+            return FailureReason.NO_PATH
+        if last.plan.status is PlanStatus.START_INVALID:
+            return FailureReason.START_BLOCKED
+        if last.plan.status is PlanStatus.GOAL_INVALID:
+            return FailureReason.GOAL_BLOCKED
+        return FailureReason.DT_INFEASIBLE
+
+    def _timeout_reason(self, t: float) -> FailureReason:
+        """Stuck: under 1 m moved in the last 10 s (from the once-a-second trace)."""
+        recent = [(x, y) for (ts, x, y) in self._trace if ts >= t - STUCK_WINDOW_S]
+        if len(recent) >= 2:
+            moved = max(math.hypot(x - recent[0][0], y - recent[0][1]) for x, y in recent)
+            if moved < STUCK_DISTANCE_M:
+                return FailureReason.STUCK_TIMEOUT
+        return FailureReason.SLOW_TIMEOUT
+
+    def _collision_reason(self) -> FailureReason:
+        """Known wall: the map the car planned on held an occupied cell under or next to its
+        footprint (within one obstacle radius of the centre) when it hit; otherwise it was unknown."""
+        truth, observed = self.platform.truth(), self.observed
+        if truth is None or observed is None:
+            return FailureReason.COLLISION_UNKNOWN_WALL
+        v = self.cfg.vehicle
+        cx = truth.x + v.centre_offset_m * math.cos(truth.theta)
+        cy = truth.y + v.centre_offset_m * math.sin(truth.theta)
+        r = math.hypot(0.5 * v.length_m, 0.5 * v.width_m) + observed.resolution
+        k = np.arange(-r, r + 1e-9, 0.5 * observed.resolution)
+        gx, gy = np.meshgrid(cx + k, cy + k)
+        inside = (gx - cx) ** 2 + (gy - cy) ** 2 <= r * r
+        pts = np.stack([gx[inside], gy[inside]], axis=1)
+        hit = observed.values_at(pts, outside=UNKNOWN) == OCCUPIED
+        return FailureReason.COLLISION_KNOWN_WALL if bool(hit.any()) else FailureReason.COLLISION_UNKNOWN_WALL
 
     def _publish(self, t: float) -> None:
         truth = self.platform.truth()

@@ -135,7 +135,9 @@ class CellSpec:
 
 @dataclass(frozen=True, slots=True)
 class ExperimentSpec:
-    """A batch: every cell runs ``trials`` trials, trial i on worlds[i % len(worlds)]."""
+    """A batch: every cell runs ``trials`` trials, trial i on worlds[i % len(worlds)] (world seed
+    ``world_seed_offset + i``) or, for a benchmark of fixed routes, on pairs[i % len(pairs)]
+    (explicit start/goal on a map, as ``prednav world pairs --toml`` writes them)."""
 
     name: str
     cells: tuple[CellSpec, ...]
@@ -145,14 +147,18 @@ class ExperimentSpec:
     world_seed_offset: int = 10_000  # generated test worlds use seeds offset + i (not training seeds)
     timeout_s: float = 60.0
     description: str = ""
+    pairs: tuple[MissionWorld, ...] = ()  # fixed map routes (start and goal given), instead of worlds
 
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ConfigError(f"trials must be >= 1, got {self.trials}")
         if not self.cells:
             raise ConfigError("an experiment needs at least one cell")
-        if not self.worlds:
-            raise ConfigError("an experiment needs at least one world")
+        if bool(self.worlds) == bool(self.pairs):
+            raise ConfigError("an experiment needs 'worlds' or '[[pairs]]' (one of them, not both)")
+        for i, pair in enumerate(self.pairs):
+            if pair.map is None or pair.start is None:
+                raise ConfigError(f"pairs[{i}]: a pair is a map with a start and a goal")
         last_seed = self.world_seed_offset + self.trials - 1
         for i, w in enumerate(self.worlds):
             try:
@@ -169,7 +175,10 @@ class ExperimentSpec:
         return out
 
     def trial(self, cell: CellSpec, i: int) -> TrialSpec:
-        world = MissionWorld.of(world_entry(self.worlds[i % len(self.worlds)], self.world_seed_offset + i))
+        if self.pairs:
+            world = self.pairs[i % len(self.pairs)]
+        else:
+            world = MissionWorld.of(world_entry(self.worlds[i % len(self.worlds)], self.world_seed_offset + i))
         return TrialSpec(world=world, v_max=cell.v_max, prediction=cell.prediction, seed=self.seed + i,
                          timeout_s=self.timeout_s, latency=cell.latency, config=cell.config,
                          name=f"{self.name}/{cell.label or cell_label(cell)}/{i}")
@@ -262,6 +271,7 @@ class _ExperimentFile:
     worlds: tuple[str, ...] = ()
     cells: tuple[Any, ...] = ()
     matrix: Mapping[str, Any] | None = None
+    pairs: tuple[Any, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -270,23 +280,38 @@ class _Matrix:
     v_max: tuple[float, ...] = (3.0,)
 
 
-def parse_experiment(data: Mapping[str, Any], name: str = "") -> ExperimentSpec:
-    """An experiment table -> ExperimentSpec; explicit ``[[cells]]`` and/or a ``[matrix]``."""
+def parse_experiment(data: Mapping[str, Any], name: str = "", base: Path = MISSIONS_DIR) -> ExperimentSpec:
+    """An experiment table -> ExperimentSpec; explicit ``[[cells]]`` and/or a ``[matrix]``; a
+    ``[[pairs]]`` list (map, start, goal) instead of ``worlds`` runs one trial per pair unless
+    ``trials`` says otherwise. Pair map paths resolve relative to ``base``."""
     raw = from_mapping(_ExperimentFile, data)
     cells = [_cell(c, f"cells[{i}]") for i, c in enumerate(raw.cells)]
     if raw.matrix is not None:
         m = from_mapping(_Matrix, raw.matrix, "matrix")
         cells += [CellSpec(prediction=p, v_max=v) for p in m.prediction for v in m.v_max]
+    pairs = tuple(_pair(p, base, f"pairs[{i}]") for i, p in enumerate(raw.pairs))
+    trials = raw.trials if "trials" in data or not pairs else len(pairs)
     return ExperimentSpec(name=raw.name or name, cells=tuple(cells), worlds=raw.worlds,
-                          trials=raw.trials, seed=raw.seed, world_seed_offset=raw.world_seed_offset,
-                          timeout_s=raw.timeout_s, description=raw.description)
+                          trials=trials, seed=raw.seed, world_seed_offset=raw.world_seed_offset,
+                          timeout_s=raw.timeout_s, description=raw.description, pairs=pairs)
+
+
+def _pair(data: Any, base: Path, where: str) -> MissionWorld:
+    """One ``[[pairs]]`` table: ``map``, ``start = [x, y, yaw]``, ``goal = [x, y]`` (a MissionWorld)."""
+    if isinstance(data, Mapping) and isinstance(data.get("map"), str):
+        data = {**data, "map": _resolve_map(data["map"], base)}
+    try:
+        return from_mapping(MissionWorld, data, where)
+    except ConfigError as exc:
+        message = str(exc)
+        raise ConfigError(message if message.startswith(where) else f"{where}: {message}") from exc
 
 
 def load_experiment(path: str | Path, trials: int | None = None) -> ExperimentSpec:
     """Read an experiment TOML file; ``trials`` overrides the per-cell count."""
     p = Path(path)
     try:
-        spec = parse_experiment(_read_toml(p), p.stem)
+        spec = parse_experiment(_read_toml(p), p.stem, p.parent)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from exc
     return spec if trials is None else replace(spec, trials=trials)

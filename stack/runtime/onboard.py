@@ -35,7 +35,7 @@ from stack.core.interfaces import MapSource
 from stack.runtime.hardware_spec import HardwareTrialResult
 from stack.runtime.latency import LatencyRecorder
 from stack.runtime.loop import Controls, Ending, Sighting, T
-from stack.runtime.outcome import Outcome, TrialMetrics
+from stack.runtime.outcome import FailureReason, Outcome, TrialMetrics
 from stack.vehicle.interface import Vehicle
 from stack.vehicle.safety import CommandMux, LinkMonitor, Source, Watchdog
 
@@ -120,13 +120,13 @@ class CarPlatform:
 
     def check(self, t: float) -> Ending | None:
         if self.watchdog.tripped:
-            return Ending(Outcome.ERROR, f"watchdog: {self.watchdog.reason}")
+            return Ending(Outcome.ERROR, f"watchdog: {self.watchdog.reason}", reason=FailureReason.WATCHDOG)
         now, lost = time.monotonic(), self.safety.mapper_lost_s
         odo = self.source.odometry()
         if now - (odo.stamp_s if odo is not None else self._started) > lost:
-            return Ending(Outcome.ERROR, f"no pose from the mapper for {lost:g} s")
+            return Ending(Outcome.ERROR, f"no pose from the mapper for {lost:g} s", reason=FailureReason.MAPPER_LOST)
         if self._map_seq is None and now - self._started > lost:
-            return Ending(Outcome.ERROR, f"no map from the mapper for {lost:g} s")
+            return Ending(Outcome.ERROR, f"no map from the mapper for {lost:g} s", reason=FailureReason.MAPPER_LOST)
         return None
 
     def judge(self, goal_reached: bool, t: float) -> Ending:
@@ -137,7 +137,7 @@ class CarPlatform:
 
     def result(self, ending: Ending, metrics: TrialMetrics, model: str, log_path: str | None) -> HardwareTrialResult:
         return HardwareTrialResult(ending.outcome, ending.time_to_goal_s is not None, metrics, model, log_path,
-                                   ending.message)
+                                   ending.message, ending.reason)
 
 
 def observed_clearance(grid: OccupancyGrid, state: State, cfg: StackConfig, window_m: float = 3.0) -> float:

@@ -18,6 +18,30 @@ class Outcome(StrEnum):
     INTERRUPTED = "interrupted"  # the process hosting it died
 
 
+class FailureReason(StrEnum):
+    """Why a trial did not succeed, machine-readable (summaries count them; the message has detail).
+
+    Collisions are split by what the car knew: a wall on the map it planned on (the planner or the
+    controller failed with the obstacle in view) or a wall that map held unknown (planned through
+    as free, the paper's convention, and met too late).
+    """
+
+    NO_PATH = "no_path"  # planner failure: RRT found no path on the planning map
+    START_BLOCKED = "start_blocked"  # planner failure: the car stands within the RRT obstacle radius
+    GOAL_BLOCKED = "goal_blocked"  # planner failure: the goal lies within the obstacle radius
+    DT_INFEASIBLE = "dt_infeasible"  # planner failure: paths, but the direct transcription failed
+    RECOVERY_EXHAUSTED = "recovery_exhausted"  # planner failure after the last allowed manoeuvre
+    STUCK_TIMEOUT = "stuck_timeout"  # timeout, having moved < 1 m in its last 10 s
+    SLOW_TIMEOUT = "slow_timeout"  # timeout while still making way
+    COLLISION_KNOWN_WALL = "collision_known_wall"
+    COLLISION_UNKNOWN_WALL = "collision_unknown_wall"
+    ABORTED = "aborted"  # aborted, or ended by the operator
+    STAGE_ERROR = "stage_error"  # a stage raised (traceback in the message)
+    WATCHDOG = "watchdog"  # the car's watchdog tripped (stalled loop, lost VESC link)
+    MAPPER_LOST = "mapper_lost"  # no pose or map from the external mapper
+    WALL_DEADLINE = "wall_deadline"  # the wall-clock deadline passed: a stage hangs
+
+
 @dataclass(frozen=True, slots=True)
 class StageLatency:
     """Compute time of one stage over a trial [ms]."""
@@ -63,6 +87,7 @@ class TrialResult:
     model: str  # prediction mode or model id actually used
     log_path: str | None
     message: str = ""  # e.g. the traceback of an error, or what collided
+    reason: FailureReason | None = None  # None on success
 
     def summary(self) -> dict[str, object]:
         """The flat dict `prednav trial --json` prints and CSV rows hold."""
@@ -86,6 +111,7 @@ class TrialResult:
             "model": self.model,
             "log_path": self.log_path,
             "message": self.message,
+            "reason": self.reason.value if self.reason is not None else None,
             "stage_latency_ms": {k: {"p50": round(v.p50_ms, 3), "p95": round(v.p95_ms, 3),
                                       "max": round(v.max_ms, 3)} for k, v in m.stage_latency.items()},
         }

@@ -51,10 +51,19 @@ def available_predictors(home: Path | None) -> list[PredictorEntry]:
 
     Unreadable model metadata is skipped by the registry (listing never fails on one bad file).
     """
-    from stack.prediction.registry import list_models  # torch: only when models are asked for
+    from stack.prediction.registry import (
+        SHIPPED_ID,
+        ZERO_SHOT,
+        list_models,  # torch: only when models are asked for
+    )
 
     builtin = [PredictorEntry(m, "builtin", BUILTIN_DESCRIPTIONS[m]) for m in BUILTIN_MODES]
     learned = []
+    shipped = [m for m in list_models(home) if m.id == SHIPPED_ID]
+    if shipped:  # "zero-shot" (the paper's name, used by the shipped experiment files) is the shipped model
+        m = shipped[0]
+        learned.append(PredictorEntry(ZERO_SHOT, "learned", f"the shipped model ({SHIPPED_ID}), not fine-tuned",
+                                      m.path, True, {**m.public(), "alias_of": SHIPPED_ID}))
     for m in list_models(home):
         if m.id in BUILTIN_MODES:
             continue
@@ -63,6 +72,18 @@ def available_predictors(home: Path | None) -> list[PredictorEntry]:
         learned.append(PredictorEntry(m.id, "learned", f"{'shipped' if m.shipped else 'trained'} {what}",
                                       m.path, m.shipped, m.public()))
     return builtin + learned
+
+
+def prediction_modes(home: Path | None) -> list[str]:
+    """Every mode name a trial may use with data dir ``home`` (the built-ins, "zero-shot", model ids)."""
+    return [e.id for e in available_predictors(home)]
+
+
+def check_prediction_mode(mode: str, available: list[str]) -> None:
+    """UnknownNameError (listing the valid names) unless ``mode`` is in ``available``: the one check
+    of a mode name, shared by the loop (``make_predictor``), the CLI and the server."""
+    if mode not in available:
+        raise UnknownNameError("prediction mode", mode, available)
 
 
 class NoPrediction:
@@ -118,9 +139,5 @@ def make_predictor(mode: str, truth: OccupancyGrid, config: StackConfig, *,
     # learned modes: "zero-shot" (the shipped model) or a registry id; ModelError when its file is
     # missing, corrupt or does not match, so the trial does not start (torch is imported only here)
     from stack.prediction.predictor import load_predictor
-    from stack.prediction.registry import list_models
-
-    known = {m.id for m in list_models(home)}
-    if mode != "zero-shot" and mode not in known:
-        raise UnknownNameError("prediction mode", mode, (*BUILTIN_MODES, "zero-shot", *sorted(known)))
+    check_prediction_mode(mode, prediction_modes(home))
     return load_predictor(mode, prediction=config.prediction, submap=config.submap, home=home)

@@ -26,7 +26,7 @@ from stack.core import UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
 from stack.runtime.control_cycle import CycleResult
 from stack.runtime.latency import LatencyRecorder
 from stack.runtime.outcome import TrialMetrics
-from stack.runtime.telemetry import TelemetryWriter
+from stack.runtime.telemetry import LOG_SCHEMA_VERSION, TelemetryWriter
 
 POSE_BATCH = 10  # 50 Hz pose rows per ``poses`` record (and flush)
 BRAKE = DriveCommand(0.0, 0.0, brake=True)
@@ -101,8 +101,8 @@ class TrialRecorder:
         self._post(out)
 
     def header(self, **fields: object) -> None:
-        """The log's first record: the trial's spec, world and configuration."""
-        self._write("header", 0.0, fields, flush=True)
+        """The log's first record: the trial's spec, world and configuration (and the log's schema_version)."""
+        self._write("header", 0.0, {"schema_version": LOG_SCHEMA_VERSION, **fields}, flush=True)
 
     def event(self, t: float, what: str, **fields: object) -> None:
         self._write("event", t, {"what": what, **fields})

@@ -34,7 +34,7 @@ from stack.perception.depth_filter import filter_depth
 from stack.perception.mapper import OccupancyMapper
 from stack.runtime.latency import LatencyRecorder
 from stack.runtime.loop import EPS_S, AutonomyLoop, Controls, Ending, Sighting, T
-from stack.runtime.outcome import Outcome, TrialMetrics, TrialResult
+from stack.runtime.outcome import FailureReason, Outcome, TrialMetrics, TrialResult
 from stack.runtime.recorder import LiveStatus, TrialRecorder
 from stack.runtime.telemetry import TelemetryWriter
 from stack.sim.depth_camera import DepthCamera, camera_pose
@@ -128,19 +128,20 @@ class SimPlatform:
 
     def check(self, t: float) -> Ending | None:
         if self.vehicle.collided:
-            return Ending(Outcome.COLLISION, f"collision at t={self.vehicle.collision_time_s:.2f} s")
+            return Ending(Outcome.COLLISION, f"collision at t={self.vehicle.collision_time_s:.2f} s",
+                          reason=FailureReason.COLLISION_UNKNOWN_WALL)  # the loop tells known walls apart
         return None
 
     def judge(self, goal_reached: bool, t: float) -> Ending:
         """The ground truth judges: at the goal without a collision is a success; ended early, aborted."""
         if goal_reached:
             return Ending(Outcome.SUCCESS, "", time_to_goal_s=t)
-        return Ending(Outcome.ABORTED, "ended by the operator")
+        return Ending(Outcome.ABORTED, "ended by the operator", reason=FailureReason.ABORTED)
 
     def result(self, ending: Ending, metrics: TrialMetrics, model: str, log_path: str | None) -> TrialResult:
         if ending.outcome is None:
             raise RuntimeError("a simulated trial ended without an outcome")  # judge() always gives one
-        return TrialResult(ending.outcome, metrics, model, log_path, ending.message)
+        return TrialResult(ending.outcome, metrics, model, log_path, ending.message, ending.reason)
 
 
 class DelayedStage(Generic[T]):

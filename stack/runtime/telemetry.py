@@ -21,6 +21,9 @@ import numpy as np
 
 from stack.core import OccupancyGrid, Pose2D
 
+# The header's ``schema_version``: bump it when a record's fields change meaning (docs/log_format.md).
+LOG_SCHEMA_VERSION = 1
+
 
 def encode_grid(grid: OccupancyGrid) -> dict[str, Any]:
     """An OccupancyGrid as a JSON-able dict with a lossless PNG of its codes."""

@@ -21,6 +21,7 @@ from stack.runtime.outcome import TrialResult
 from stack.runtime.predictors import make_predictor
 from stack.runtime.simulated import simulated_loop
 from stack.runtime.telemetry import TelemetryWriter
+from stack.world.map_io import load_map
 from stack.world.spec import load_world
 from stack.world.world import World, check_pose
 
@@ -30,16 +31,19 @@ log = logging.getLogger(__name__)
 def build_world(spec: TrialSpec, config: StackConfig) -> World:
     """The trial's world; explicit start/goal are checked against the map (InvalidPoseError)."""
     w = spec.world
-    world = load_world(w.spec)
-    if w.start is None or w.goal is None:
-        return world
+    ws = w.world_spec
+    if w.start is None or w.goal is None or ws.map_path is None:
+        return load_world(ws)
+    # Explicit start and goal: only the map is needed. (Drawing a seeded start/goal first, as
+    # load_world does, fails on maps too small for its 15 m routes — and would be thrown away.)
+    grid = load_map(ws.map_path)
     start = Pose2D(*w.start)
     goal = Pose2D(w.goal[0], w.goal[1], 0.0)
     radius = 0.5 * config.vehicle.width_m
-    check_pose(world.grid, start, radius, "start")
-    check_pose(world.grid, goal, radius, "goal")
+    check_pose(grid, start, radius, "start")
+    check_pose(grid, goal, radius, "goal")
     route = np.array([[start.x, start.y], [goal.x, goal.y]])
-    return dataclasses.replace(world, start=start, goal=goal, route=route)
+    return World(ws.label, grid, start, goal, route, f"{ws.map_path}@{ws.seed}")
 
 
 def trial_config(spec: TrialSpec, base: StackConfig | None = None) -> StackConfig:

@@ -16,6 +16,7 @@ cut a corner, and resampled by arc length.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,15 +40,21 @@ def clearance_field(grid: OccupancyGrid) -> NDArray[np.float64]:
     return np.where(d > 0, (d - 0.5) * grid.resolution, 0.0)
 
 
-class GeodesicTree:
-    """Single-source cost-weighted shortest paths over the cells of ``mask`` (8-connected)."""
+@dataclass(frozen=True, slots=True)
+class CellGraph:
+    """The 8-connected graph over the cells of a mask, edge weight |step| (c(a) + c(b)) / 2 [m].
 
-    def __init__(self, mask: NDArray[np.bool_], cell_cost: NDArray[np.float64], resolution: float,
-                 source_rc: tuple[int, int]) -> None:
-        if not mask[source_rc]:
-            raise InvalidPoseError(f"source cell {source_rc} is not in the passable region")
-        self.shape = mask.shape
-        self.resolution = resolution
+    Built once per map and region, it serves any number of sources (``GeodesicTree.on``): on a
+    building map of ~2 M cells building it costs more than one Dijkstra.
+    """
+
+    graph: sp.csr_matrix  # (n, n) symmetric edge weights [m]
+    index: NDArray[np.int64]  # (H, W) node of each cell, -1 outside the mask
+    cells: NDArray[np.intp]  # (n,) flat cell index of each node
+    shape: tuple[int, int]
+
+    @staticmethod
+    def build(mask: NDArray[np.bool_], cell_cost: NDArray[np.float64], resolution: float) -> CellGraph:
         index = np.full(mask.shape, -1, dtype=np.int64)
         cells = np.flatnonzero(mask)
         index.flat[cells] = np.arange(len(cells))
@@ -68,13 +75,35 @@ class GeodesicTree:
         graph = sp.csr_matrix(
             (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
         )
-        src = int(index[source_rc])
-        dist, pred = csgraph.dijkstra(graph, directed=False, indices=src, return_predecessors=True)
-        self._cells = cells
-        self._index = index
+        return CellGraph(graph, index, cells, (int(h), int(w)))
+
+
+class GeodesicTree:
+    """Single-source cost-weighted shortest paths over the cells of ``mask`` (8-connected)."""
+
+    def __init__(self, mask: NDArray[np.bool_], cell_cost: NDArray[np.float64], resolution: float,
+                 source_rc: tuple[int, int]) -> None:
+        self._solve(CellGraph.build(mask, cell_cost, resolution), source_rc, resolution)
+
+    @classmethod
+    def on(cls, graph: CellGraph, source_rc: tuple[int, int], resolution: float) -> GeodesicTree:
+        """The tree from ``source_rc`` over a graph built once (many sources on one map)."""
+        tree = cls.__new__(cls)
+        tree._solve(graph, source_rc, resolution)
+        return tree
+
+    def _solve(self, g: CellGraph, source_rc: tuple[int, int], resolution: float) -> None:
+        src = int(g.index[source_rc])
+        if src < 0:
+            raise InvalidPoseError(f"source cell {source_rc} is not in the passable region")
+        self.shape = g.shape
+        self.resolution = resolution
+        dist, pred = csgraph.dijkstra(g.graph, directed=False, indices=src, return_predecessors=True)
+        self._cells = g.cells
+        self._index = g.index
         self._pred = pred
-        self.cost = np.full(mask.shape, np.inf)
-        self.cost.flat[cells] = dist  # cost-to-come of every cell (inf where unreachable) [m]
+        self.cost = np.full(g.shape, np.inf)
+        self.cost.flat[g.cells] = dist  # cost-to-come of every cell (inf where unreachable) [m]
 
     def path_to(self, target_rc: tuple[int, int]) -> NDArray[np.intp] | None:
         """(K, 2) (row, col) cells from the source to ``target_rc``, or None if unreachable."""

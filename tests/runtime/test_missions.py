@@ -116,7 +116,7 @@ def test_every_shipped_file_parses(path: Path) -> None:
     text = path.read_text()
     if "[[cells]]" in text or "[matrix]" in text:
         spec = load_experiment(path)
-        assert spec.cells and spec.worlds
+        assert spec.cells and (spec.worlds or spec.pairs)
     else:
         spec = load_mission(path)
         assert spec.v_max > 0

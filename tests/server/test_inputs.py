@@ -115,7 +115,7 @@ def test_live_controls_validate_before_needing_a_trial(api: TestClient) -> None:
     ({"worlds": ["straight"]}, "needs 'worlds' and 'matrix'"),
     ({"worlds": ["../x"], "matrix": {"prediction": ["none"], "v_max": [2]}}, "string should match pattern"),
     ({"worlds": ["atlantis"], "matrix": {"prediction": ["none"], "v_max": [2]}}, "unknown world 'atlantis'"),
-    ({"worlds": ["straight"], "matrix": {"prediction": ["zero-shot"], "v_max": [2]}}, "unknown prediction mode"),
+    ({"worlds": ["straight"], "matrix": {"prediction": ["fine-tuned"], "v_max": [2]}}, "unknown prediction mode"),
     ({"worlds": ["straight"], "matrix": {"prediction": ["none"], "v_max": [9]}}, "v_max must be in (0, 6]"),
     ({"worlds": ["straight"], "trials": 1000, "matrix": {"prediction": ["none"], "v_max": [1, 2, 3, 4, 5, 6]}},
      "at most 5000"),

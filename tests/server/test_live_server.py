@@ -171,7 +171,8 @@ def test_home_flag_alone_lists_and_runs_the_models_of_its_data_dir(tmp_path: Pat
         with httpx.Client(base_url=srv.url, timeout=10) as c:
             models = {m["id"]: m for m in c.get("/api/models").json()}
             assert models["home-only"]["kind"] == "learned"
-            assert models["home-only"]["path"] == str(checkpoint.resolve())
+            # the checkpoint of --home's data dir, shown relative to it (no absolute server paths)
+            assert models["home-only"]["path"] == str(checkpoint.resolve().relative_to(srv.home.resolve()))
             r = c.post("/api/trials", json={"world": "straight:1", "prediction": "home-only", "timeout_s": 1.0,
                                             "realtime": False}, headers=AUTH)
             assert r.status_code == 201, r.text

@@ -35,7 +35,7 @@ SAMPLES: list[Any] = [
     m.Ack((6,), 3, 1.7e9, applied=True),
     m.EstopAck((5, 7), 3, 1.7e9, braking=True, t_s=2.34, speed_mps=1.2),
     m.ErrorReply((8,), 1.7e9, "unknown request dict: {'op': 'estop'}"),
-    m.Ready(4242), m.Started(3, 1.7e9),
+    m.Ready(4242), m.Heartbeat(4242, 12.5), m.Started(3, 1.7e9),
     m.Status(3, 2.0, 1.7e9, {"x": 1.0, "y": 2.0, "yaw": 0.1}, 1.5, 2.0, [8.0, 3.0], 6.2, [[1.0, 2.0], [3.0, 2.5]],
              {"mapping": 1.2, "planning": 30.5}, replan_hz=5.0, realtime_factor=1.0),
     m.Maps(3, 2.0, {"resolution": 0.05, "origin": [0.0, 0.0, 0.0], "png": "iVBOR"}, None),
@@ -98,7 +98,10 @@ def worker(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, Any]
 
 
 def next_event(events: Any, timeout_s: float = 10.0) -> Any:
-    return events.get(timeout=timeout_s)
+    """The next event that is not a Heartbeat (the worker sends those all the time)."""
+    while isinstance(msg := events.get(timeout=timeout_s), m.Heartbeat):
+        pass
+    return msg
 
 
 class Unreadable:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
 from sqlalchemy import create_engine, inspect, text
 
-from alembic import command
 from server import db
 from server.tables import Base
 
@@ -32,4 +32,23 @@ def test_engine_uses_wal_and_busy_timeout(tmp_path: Path) -> None:
     with engine.connect() as conn:
         assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
         assert conn.execute(text("PRAGMA busy_timeout")).scalar() == db.BUSY_TIMEOUT_MS
+    engine.dispose()
+
+
+def test_one_head_and_rows_from_before_provenance_become_server_trials(tmp_path: Path) -> None:
+    """The chain has one head; a trial stored before 0003 (trial provenance) reads as a server trial."""
+    from alembic.script import ScriptDirectory
+
+    url = db.sqlite_url(tmp_path / "p.sqlite")
+    assert len(ScriptDirectory.from_config(db.alembic_config(url)).get_heads()) == 1
+    db.migrate(url, "0001")
+    engine = create_engine(url)
+    with engine.begin() as conn:
+        conn.execute(text("INSERT INTO trials (state, priority, name, vehicle, world, v_max, prediction, seed, pace, "
+                          "config, notes, message, created_at) VALUES ('done', 0, '', 'sim', 'straight:1', 2.0, "
+                          "'none', 0, 0.0, '{}', '', '', '2026-01-01 00:00:00')"))
+    db.migrate(url)
+    with engine.connect() as conn:
+        row = conn.execute(text("SELECT source, code_version, overrides FROM trials")).one()
+    assert tuple(row) == ("server", None, None)
     engine.dispose()

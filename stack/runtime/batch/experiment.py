@@ -14,7 +14,7 @@ import os
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 CSV_FIELDS = ["cell", "label", "trial", "world", "prediction", "v_max", "seed", "outcome",
               "time_to_goal_s", "path_length_m", "max_speed_mps", "mean_speed_mps", "min_clearance_m",
               "duration_s", "replans", "plan_failures", "recoveries", "unknown_share", "predicted_share",
-              "realtime_factor", "mean_tracking_error_m", "max_tracking_error_m", "model", "message"]
+              "realtime_factor", "mean_tracking_error_m", "max_tracking_error_m", "model", "reason", "message"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +44,7 @@ class CellSummary:
     ci_high: float
     mean_time_to_goal_s: float | None  # over successful trials
     outcomes: dict[str, int]
+    reasons: dict[str, int] = field(default_factory=dict)  # FailureReason value -> count, failures only
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,27 +160,36 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
         times = [float(r["time_to_goal_s"]) for r in mine
                  if r.get("outcome") == "success" and r.get("time_to_goal_s") is not None]
         outcomes: dict[str, int] = {}
+        reasons: dict[str, int] = {}
         for r in mine:
             outcomes[str(r.get("outcome"))] = outcomes.get(str(r.get("outcome")), 0) + 1
+            if r.get("reason"):
+                reasons[str(r["reason"])] = reasons.get(str(r["reason"]), 0) + 1
         out.append(CellSummary(cell_label(cell), cell.prediction, cell.v_max, n, k, k / n if n else 0.0,
-                               lo, hi, sum(times) / len(times) if times else None, outcomes))
+                               lo, hi, sum(times) / len(times) if times else None, outcomes, reasons))
     return out
 
 
 def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary], wall_s: float,
                   workers: int, holdout: str = "") -> None:
     """summary.md (a Table-I-style table, and the held-out verdict) and summary.csv."""
+    if spec.pairs:
+        maps = sorted({str(p.map) for p in spec.pairs})
+        where = f"{len(spec.pairs)} fixed routes on {len(maps)} maps ({', '.join(Path(m).stem for m in maps)})"
+    else:
+        where = f"worlds {', '.join(spec.worlds)} (world seeds from {spec.world_seed_offset})"
     lines = [f"# {spec.name}", "", spec.description, "",
-             f"{spec.trials} trials per cell over worlds {', '.join(spec.worlds)} "
-             f"(world seeds from {spec.world_seed_offset}); wall time {wall_s:.1f} s"
+             f"{spec.trials} trials per cell over {where}; wall time {wall_s:.1f} s"
              + (f" with {workers} workers" if workers else "") + f" on {os.cpu_count()} CPUs.", "",
-             "| cell | prediction | v_max [m/s] | success | rate | 95% Wilson CI | mean time to goal [s] | outcomes |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| cell | prediction | v_max [m/s] | success | rate | 95% Wilson CI | mean time to goal [s] | outcomes "
+             "| failure reasons |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for s in cells:
         t = f"{s.mean_time_to_goal_s:.2f}" if s.mean_time_to_goal_s is not None else "–"
         oc = ", ".join(f"{k} {v}" for k, v in sorted(s.outcomes.items()))
+        why = ", ".join(f"{k} {v}" for k, v in sorted(s.reasons.items())) or "–"
         lines.append(f"| {s.label} | {s.prediction} | {s.v_max:g} | {s.successes}/{s.n} | {s.rate:.2f} | "
-                     f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} |")
+                     f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} | {why} |")
     if holdout:
         lines += ["", holdout]
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")

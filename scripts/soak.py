@@ -1,0 +1,234 @@
+"""Soak benchmark: many back-to-back short trials through a real server, with status pollers and
+random e-stops; reports memory and descriptors over time, trials lost (must be 0) and e-stop
+latencies. A figure, not a test (docs/reliability.md):
+
+    python scripts/soak.py [--trials 500] [--pollers 4] [--estop-every-s 2.0] [--json FILE]
+
+Starts its own ``prednav serve`` on a free loopback port with a temporary data dir (or uses
+``--url`` and ``--token`` of a running one). Trials (``straight:1``, 0.5 s of sim time, as fast as
+possible) are kept ``--ahead`` deep in the queue; ``--pollers`` clients GET /api/status back to
+back; an e-stop thread engages the e-stop at random (exponential, mean ``--estop-every-s``) and
+clears it 0.1-0.3 s later. Every ``--sample-s`` it records the RSS and open descriptors of the
+server and of its worker. At the end every trial must be ``done`` exactly once: ``lost`` counts
+the ones that are not (or are ``interrupted``); the exit status is 1 when any is lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+
+TOKEN = "soak-token-0123456789"
+TRIAL = {"world": "straight:1", "timeout_s": 0.5, "realtime": False, "name": "soak"}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait(cond: Any, timeout_s: float, what: str) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            value = cond()
+        except httpx.HTTPError:
+            value = None
+        if value:
+            return value
+        time.sleep(0.1)
+    raise TimeoutError(f"timed out waiting for {what}")
+
+
+def _proc_stats(pid: int | None) -> tuple[float | None, int | None]:
+    """(RSS [MB], open descriptors) of a process, None where it is gone."""
+    if pid is None:
+        return None, None
+    try:
+        rss_kb = next(int(line.split()[1]) for line in Path(f"/proc/{pid}/status").read_text().splitlines()
+                      if line.startswith("VmRSS:"))
+        return round(rss_kb / 1024, 1), len(os.listdir(f"/proc/{pid}/fd"))
+    except (OSError, StopIteration):
+        return None, None
+
+
+def _pct(xs: list[float]) -> dict[str, float | int | None]:
+    if not xs:
+        return {"n": 0, "p50": None, "p99": None, "max": None}
+    a = np.asarray(xs) * 1e3
+    return {"n": len(xs), "p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2),
+            "max": round(float(a.max()), 2)}
+
+
+class Soak:
+    def __init__(self, url: str, token: str, server_pid: int | None, args: argparse.Namespace) -> None:
+        self.url, self.auth, self.server_pid, self.args = url, {"Authorization": f"Bearer {token}"}, server_pid, args
+        self.stop = threading.Event()
+        self.status_s: list[float] = []
+        self.estop_http_s: list[float] = []
+        self.estop_ack_s: list[float] = []
+        self.estops = Counter[str]()
+        self.samples: list[dict[str, Any]] = []
+        self.errors = Counter[str]()
+        self.t0 = time.monotonic()
+        self.done = 0
+
+    def poller(self) -> None:
+        with httpx.Client(base_url=self.url, timeout=10) as c:
+            while not self.stop.is_set():
+                t = time.perf_counter()
+                try:
+                    c.get("/api/status").raise_for_status()
+                    self.status_s.append(time.perf_counter() - t)
+                except httpx.HTTPError as exc:
+                    self.errors[f"status: {type(exc).__name__}"] += 1
+
+    def estopper(self, rng: random.Random) -> None:
+        with httpx.Client(base_url=self.url, timeout=10) as c:
+            while not self.stop.wait(rng.expovariate(1.0 / self.args.estop_every_s)):
+                t = time.perf_counter()
+                try:
+                    r = c.post("/api/estop", headers=self.auth)
+                    self.estop_http_s.append(time.perf_counter() - t)
+                    body = r.json()
+                    self.estops["acknowledged" if body.get("acknowledged") else "no trial running" if
+                                body.get("trial_id") is None else "not acknowledged"] += 1
+                    if body.get("latency_ms") is not None:
+                        self.estop_ack_s.append(body["latency_ms"] / 1e3)
+                    time.sleep(rng.uniform(0.1, 0.3))
+                    c.post("/api/estop/clear", headers=self.auth).raise_for_status()
+                except httpx.HTTPError as exc:
+                    self.errors[f"estop: {type(exc).__name__}"] += 1
+
+    def sample(self, c: httpx.Client) -> None:
+        try:
+            worker = c.get("/api/health").json()["worker"]
+        except (httpx.HTTPError, KeyError, ValueError):
+            worker = {}
+        srss, sfd = _proc_stats(self.server_pid)
+        wrss, wfd = _proc_stats(worker.get("pid"))
+        self.samples.append({"t_s": round(time.monotonic() - self.t0, 1), "done": self.done,
+                             "server_rss_mb": srss, "server_fds": sfd, "worker_rss_mb": wrss, "worker_fds": wfd,
+                             "worker_restarts": worker.get("restarts"), "worker_hangs": worker.get("hangs")})
+
+    def run(self) -> dict[str, Any]:
+        rng = random.Random(self.args.seed)
+        threads = [threading.Thread(target=self.poller, daemon=True) for _ in range(self.args.pollers)]
+        threads.append(threading.Thread(target=self.estopper, args=(rng,), daemon=True))
+        for t in threads:
+            t.start()
+        submitted: list[int] = []
+        pending: set[int] = set()
+        last_sample = -1e9
+        with httpx.Client(base_url=self.url, timeout=30) as c:
+            while self.done < self.args.trials:
+                while len(pending) < self.args.ahead and len(submitted) < self.args.trials:
+                    r = c.post("/api/trials", json=TRIAL, headers=self.auth)
+                    if r.status_code != 201:
+                        self.errors[f"create: {r.status_code}"] += 1
+                        time.sleep(0.2)
+                        break
+                    tid = int(r.json()["id"])
+                    submitted.append(tid)
+                    pending.add(tid)
+                for tid in sorted(pending):
+                    if c.get(f"/api/trials/{tid}").json()["state"] == "done":
+                        pending.discard(tid)
+                        self.done += 1
+                if time.monotonic() - last_sample >= self.args.sample_s:
+                    last_sample = time.monotonic()
+                    self.sample(c)
+                    sys.stderr.write(json.dumps(self.samples[-1]) + "\n")
+                if time.monotonic() - self.t0 > self.args.max_wall_s:
+                    break
+                time.sleep(0.05)
+            self.stop.set()
+            for t in threads:
+                t.join(5)
+            c.post("/api/estop/clear", headers=self.auth)
+            self.sample(c)
+            outcomes: Counter[str] = Counter()
+            lost: list[int] = []
+            for tid in submitted:
+                t = c.get(f"/api/trials/{tid}").json()
+                outcomes[str(t.get("automatic_outcome"))] += 1
+                if t.get("state") != "done" or t.get("automatic_outcome") == "interrupted":
+                    lost.append(tid)
+            lost += list(range(len(submitted), self.args.trials))  # never accepted
+        wall = time.monotonic() - self.t0
+        rss = [s["server_rss_mb"] for s in self.samples if s["server_rss_mb"] is not None]
+        fds = [s["server_fds"] for s in self.samples if s["server_fds"] is not None]
+        return {"trials": self.args.trials, "submitted": len(submitted), "done": self.done, "lost": len(lost),
+                "lost_ids": lost[:20], "outcomes": dict(outcomes), "wall_s": round(wall, 1),
+                "trials_per_s": round(self.done / wall, 2), "pollers": self.args.pollers,
+                "status_ms": _pct(self.status_s), "estop_http_ms": _pct(self.estop_http_s),
+                "estop_ack_ms": _pct(self.estop_ack_s), "estops": dict(self.estops), "errors": dict(self.errors),
+                "server_rss_mb": {"first": rss[0] if rss else None, "last": rss[-1] if rss else None,
+                                  "max": max(rss) if rss else None},
+                "server_fds": {"first": fds[0] if fds else None, "last": fds[-1] if fds else None,
+                               "max": max(fds) if fds else None},
+                "samples": self.samples}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--trials", type=int, default=500)
+    p.add_argument("--pollers", type=int, default=4, help="status clients polling back to back")
+    p.add_argument("--estop-every-s", type=float, default=2.0, help="mean time between random e-stops [s]")
+    p.add_argument("--ahead", type=int, default=3, help="trials kept queued ahead")
+    p.add_argument("--sample-s", type=float, default=10.0, help="RSS/descriptor sampling period [s]")
+    p.add_argument("--max-wall-s", type=float, default=3600.0, help="give up after this long [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--url", help="a running server (default: start one)")
+    p.add_argument("--token", default=TOKEN)
+    p.add_argument("--json", type=Path, help="also write the report here")
+    args = p.parse_args()
+
+    proc = None
+    tmp = tempfile.TemporaryDirectory(prefix="prednav-soak-")
+    url = args.url
+    if url is None:
+        port = _free_port()
+        env = {**os.environ, "PREDNAV_TOKEN": args.token}
+        env.pop("PREDNAV_HOME", None)
+        proc = subprocess.Popen([sys.executable, "-m", "stack.cli", "serve", "--home", str(Path(tmp.name) / "home"),
+                                 "--port", str(port), "--viser-port", str(_free_port())], env=env,
+                                stdout=subprocess.DEVNULL, stderr=(Path(tmp.name) / "server.log").open("wb"))
+        url = f"http://127.0.0.1:{port}"
+    try:
+        _wait(lambda: httpx.get(f"{url}/api/health", timeout=2).json()["worker"]["ready"], 120, "the server")
+        report = Soak(url, args.token, proc.pid if proc else None, args).run()
+    finally:
+        if proc is not None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        tmp.cleanup()
+    text = json.dumps(report, indent=2)
+    sys.stdout.write(text + "\n")
+    if args.json:
+        args.json.write_text(text + "\n")
+    return 1 if report["lost"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
