@@ -16,7 +16,6 @@ import logging
 import os
 import shutil
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -29,6 +28,7 @@ from typing import Any
 
 import httpx
 import pytest
+from netwait import free_port as _free_port
 
 log = logging.getLogger(__name__)
 
@@ -85,10 +85,6 @@ def test_wheel_contains_the_package_data(wheel: Path) -> None:
     assert any(n.startswith("server/webui/css/") and n.endswith(".css") for n in names)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _wait(cond: Any, timeout_s: float, what: str) -> Any:

@@ -5,16 +5,14 @@ no committed row lost, no trial left ``running``, the e-stop latch as the operat
 from __future__ import annotations
 
 import os
-import signal
-import socket
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import httpx
+from netwait import free_port, stop_gracefully, wait_for
 
 TOKEN = "fault-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -25,20 +23,8 @@ SHORT = {"world": "straight:1", "timeout_s": 1.0, "realtime": False}  # a trial 
 LONG = {"world": "straight:1", "timeout_s": 60.0, "realtime": True}  # runs until stopped
 
 
-def wait_for(cond: Any, timeout_s: float, what: str, period_s: float = 0.05) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(period_s)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def alive(pid: int) -> bool:
@@ -87,13 +73,7 @@ class LiveServer:
         os.kill(self.proc.pid, sig)
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(20)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
+        stop_gracefully(self.proc, 20.0)
 
     def close(self) -> None:
         self.stop()

@@ -8,50 +8,26 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
+from car_world import GAIN, GOAL, LOOSE, START, room
 from fastapi.testclient import TestClient
 from fault_helpers import AUTH, TOKEN, alive, check_invariants, committed_rows, wait_for
+from netwait import free_port
 
 from server.app import create_app
 from server.settings import Settings
-from stack.core import FREE, OCCUPIED, OccupancyGrid, Pose2D
 from stack.core.errors import VehicleLinkError
 from stack.runtime.bridge.replay import EmulatedMapper
 from stack.vehicle.vesc import VescEmulator
 
-START = Pose2D(1.0, 3.0, 0.0)
-GOAL = [8.5, 3.0]
-GAIN = 4614.0  # ERPM per m/s (racecar default)
 FIRMWARE_TIMEOUT_S = 0.3
-LOOSE = """
-[vesc]
-link_timeout_s = 0.4
-[safety]
-loop_deadline_s = 0.4
-brake_bound_s = 0.5
-mapper_lost_s = 2.0
-[bridge]
-port = {port}
-"""
 
 
-def room() -> OccupancyGrid:
-    data = np.full((120, 200), FREE, dtype=np.int8)
-    data[:3, :] = data[-3:, :] = data[:, :3] = data[:, -3:] = OCCUPIED
-    return OccupancyGrid(data, 0.05)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from netwait import wait_for
 
 from server.settings import Settings
 
@@ -48,14 +48,6 @@ def make_settings(home: Path, **kw: Any) -> Settings:
     return Settings(home=home, token=TOKEN, missions_dir=missions, **kw)
 
 
-def wait_for(cond: Any, timeout_s: float, what: str, period_s: float = 0.05) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(period_s)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def wait_done(client: Any, trial_id: int, timeout_s: float = 60) -> dict[str, Any]:

@@ -9,49 +9,23 @@ tests/vehicle/test_safety.py, not here.
 
 from __future__ import annotations
 
-import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
+from car_world import GAIN, GOAL, LOOSE, START, room
 from fastapi.testclient import TestClient
+from netwait import free_port
 from server_helpers import AUTH, make_settings, wait_done, wait_for
 
 from server.app import create_app
 from server.settings import Settings
-from stack.core import FREE, OCCUPIED, ConfigError, OccupancyGrid, Pose2D
+from stack.core import ConfigError
 from stack.core.errors import VehicleLinkError
 from stack.runtime.bridge.replay import EmulatedMapper
 from stack.vehicle.vesc import PacketId, VescEmulator
-
-START = Pose2D(1.0, 3.0, 0.0)
-GOAL = [8.5, 3.0]
-GAIN = 4614.0  # ERPM per m/s (racecar default)
-LOOSE = """
-[vesc]
-link_timeout_s = 0.4
-[safety]
-loop_deadline_s = 0.4
-brake_bound_s = 0.5
-mapper_lost_s = 2.0
-[bridge]
-port = {port}
-"""
-
-
-def room() -> OccupancyGrid:
-    data = np.full((120, 200), FREE, dtype=np.int8)
-    data[:3, :] = data[-3:, :] = data[:, :3] = data[:, -3:] = OCCUPIED
-    return OccupancyGrid(data, 0.05)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def write_config(path: Path, bridge_port: int) -> Path:

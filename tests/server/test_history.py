@@ -9,7 +9,6 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -19,6 +18,7 @@ from pathlib import Path
 import httpx
 import pytest
 from fastapi.testclient import TestClient
+from netwait import free_port
 from server_helpers import AUTH, TOKEN, wait_for, write_missions
 
 from server.history import History
@@ -28,10 +28,6 @@ from stack.runtime.provenance import TrialProvenance
 TRIAL_ARGS = ["--world", "straight:1", "--timeout", "1", "--latency", "budget"]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def env() -> dict[str, str]:

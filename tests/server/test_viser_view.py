@@ -5,13 +5,13 @@ the goal only with the token and only where PUT /api/goal would accept it; a log
 from __future__ import annotations
 
 import json
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from netwait import free_port
 from server_helpers import AUTH, TOKEN, make_settings, wait_done, wait_for, wall_and_off_map_points
 from viser_client import ViserClient
 
@@ -22,10 +22,6 @@ from stack.world.spec import load_world
 WORLD = "straight:3"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,6 @@ from fastapi.testclient import TestClient
 from server_helpers import AUTH, wait_done, wait_for, wait_running, wall_and_off_map_points
 
 
-
 @pytest.fixture(autouse=True)
 def leave_idle(live: TestClient) -> Iterator[None]:
     """Whatever a test did (or failed to do), the next one finds no e-stop and no running trial."""
