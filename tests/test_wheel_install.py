@@ -174,8 +174,9 @@ def test_installed_server_migrates_serves_the_console_and_runs_trials(installed:
             (rev,) = db.execute("SELECT version_num FROM alembic_version").fetchone()
         from alembic.script import ScriptDirectory
 
-        from server import db as checkout_db
-        assert rev == ScriptDirectory.from_config(checkout_db.alembic_config("sqlite://")).get_current_head()
+        # the head of the checkout's migrations (read from their folder: importing ``server`` from
+        # tests/ could find tests/server, a namespace package, instead)
+        assert rev == ScriptDirectory(str(ROOT / "server" / "migrations")).get_current_head()
 
         page = c.get("/")
         index = next(installed.rglob("server/webui/index.html"))
@@ -188,7 +189,10 @@ def test_installed_server_migrates_serves_the_console_and_runs_trials(installed:
 
         models = {m["id"]: m for m in c.get("/api/models").json()}
         assert models[SHIPPED_MODEL]["kind"] == "learned"
-        assert Path(models[SHIPPED_MODEL]["path"]).is_relative_to(installed)
+        # shown relative to the package (no absolute server paths), and that file is the installed one
+        rel = models[SHIPPED_MODEL]["path"]
+        assert rel.startswith("package:stack/"), rel
+        assert any(p.is_file() for p in installed.rglob(rel.removeprefix("package:")))
 
         # a shipped mission, and a shipped map driven with the shipped model
         bodies = [{"mission": "l_turn_3mps", "timeout_s": 2.0, "realtime": False},
