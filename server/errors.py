@@ -66,7 +66,7 @@ AUTH_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 
 def safe_text(text: str) -> str:
-    """``text`` encodable as UTF-8: lone surrogates become ``\\udXXX`` escapes."""
+    """``text`` encodable as UTF-8: a lone surrogate becomes its backslash escape (``\\ud800``)."""
     return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 

@@ -41,6 +41,20 @@ _GOALS_PER_START = 16
 
 
 @dataclass(frozen=True, slots=True)
+class _Region:
+    """What every start draw on one map searches: built once per map, not per draw."""
+
+    grid: OccupancyGrid
+    clr: NDArray[np.float64]  # (H, W) clearance to the nearest non-free cell [m]
+    cells: NDArray[np.intp]  # (n,) flat cells of the region, row-major
+    rows: NDArray[np.intp]  # (n,) their rows ...
+    cols: NDArray[np.intp]  # ... and columns
+    xy: NDArray[np.float64]  # (n, 2) their centres, world frame [m]
+    length_graph: CellGraph  # unit cost: geodesic lengths
+    route_graph: CellGraph  # centre cost: the routes themselves
+
+
+@dataclass(frozen=True, slots=True)
 class StartGoalPair:
     """One benchmark route on a map (poses in the map's frame)."""
 
@@ -76,18 +90,18 @@ def pick_pairs(grid: OccupancyGrid, n: int, seed: int, *, map_name: str,
     regions = candidate_regions(clr >= c.clearance_m, grid.resolution, c.clearance_m)
     if not regions:
         raise InvalidPoseError(f"{map_name}: no free cell is {c.clearance_m:.2f} m clear of walls and unknown space")
-    region = regions[0]
-    cells = np.flatnonzero(region)
-    length_graph = CellGraph.build(region, np.ones(region.shape), grid.resolution)
+    mask = regions[0]
+    rows, cols = np.nonzero(mask)
     cost = centre_cost(clr, world_cfg.route_centre_cap_m, world_cfg.route_centre_weight)
-    route_graph = CellGraph.build(region, cost, grid.resolution)
+    region = _Region(grid, clr, np.flatnonzero(mask), rows, cols, grid.cell_to_world(rows, cols),
+                     CellGraph.build(mask, np.ones(mask.shape), grid.resolution),
+                     CellGraph.build(mask, cost, grid.resolution))
     pairs: list[StartGoalPair] = []
     for k in range(n):
         rng = np.random.default_rng([int(seed), k])
         pair = None
         for _ in range(c.attempts_per_pair):
-            pair = _try_start(grid, region, cells, clr, length_graph, route_graph, rng, c, world_cfg,
-                              map_name, k, pairs)
+            pair = _try_start(region, rng, c, world_cfg, map_name, k, pairs)
             if pair is not None:
                 break
         if pair is None:
@@ -101,24 +115,22 @@ def pick_pairs(grid: OccupancyGrid, n: int, seed: int, *, map_name: str,
     return pairs
 
 
-def _try_start(grid: OccupancyGrid, region: NDArray[np.bool_], cells: NDArray[np.intp], clr: NDArray[np.float64],
-               length_graph: CellGraph, route_graph: CellGraph, rng: np.random.Generator, c: PairsConfig,
-               world_cfg: WorldConfig, map_name: str, k: int, taken: list[StartGoalPair]) -> StartGoalPair | None:
+def _try_start(region: _Region, rng: np.random.Generator, c: PairsConfig, world_cfg: WorldConfig,
+               map_name: str, k: int, taken: list[StartGoalPair]) -> StartGoalPair | None:
     """One start draw: a pair from it, or None if none of its goal draws passes every test."""
-    src = np.unravel_index(int(rng.choice(cells)), region.shape)
+    grid, clr, rows, cols, xy = region.grid, region.clr, region.rows, region.cols, region.xy
+    src = np.unravel_index(int(rng.choice(region.cells)), grid.data.shape)
     src_rc = (int(src[0]), int(src[1]))
     start_xy = grid.cell_to_world(np.array([src_rc[0]]), np.array([src_rc[1]]))[0]
     near_start = [p for p in taken if _dist(start_xy, p.start) < c.min_separation_m]
-    shortest = GeodesicTree.on(length_graph, src_rc, grid.resolution)
-    rows, cols = np.nonzero(region)
-    xy = grid.cell_to_world(rows, cols)
+    shortest = GeodesicTree.on(region.length_graph, src_rc, grid.resolution)
     straight = np.hypot(xy[:, 0] - start_xy[0], xy[:, 1] - start_xy[1])
     geo = shortest.cost[rows, cols]
     ok = ((geo >= c.min_geodesic_m) & (geo <= c.max_geodesic_m) & (geo >= c.min_detour * straight))
     candidates = np.flatnonzero(ok)
     if len(candidates) == 0:
         return None
-    tree = GeodesicTree.on(route_graph, src_rc, grid.resolution)
+    tree = GeodesicTree.on(region.route_graph, src_rc, grid.resolution)
     for j in rng.choice(candidates, size=min(_GOALS_PER_START, len(candidates)), replace=False):
         dst_rc = (int(rows[j]), int(cols[j]))
         if any(_dist(xy[j], p.goal) < c.min_separation_m for p in near_start):
