@@ -84,6 +84,7 @@ class Recovery:
         self._field: DistanceField | None = None
         self._target: float | None = None  # heading to turn to [rad]; None: one reverse arc
         self._arc: Arc | None = None
+        self._planned: list[Arc] = []  # the searched manoeuvre's arcs still to drive
         self._arcs = 0
         self._last_xy = (0.0, 0.0)
         self._travelled = 0.0
@@ -94,11 +95,16 @@ class Recovery:
         return self._arc is not None
 
     def start(self, field: DistanceField, state: State, t: float,
-              towards_xy: tuple[float, float] | None = None) -> bool:
-        """Begin at ``state`` (time ``t``), turning towards the point ``towards_xy`` if the car
-        points more than the tolerance away from it; False if no first arc is admissible."""
+              towards_xy: tuple[float, float] | None = None, planned: list[Arc] | None = None) -> bool:
+        """Begin at ``state`` (time ``t``): the ``planned`` arcs (stack/control/manoeuvre.py)
+        when given, else turning towards the point ``towards_xy`` if the car points more than
+        the tolerance away from it; False if no first arc is admissible."""
         self._field = field
         self._target = None
+        self._planned = list(planned or [])
+        if self._planned:
+            self._arcs = 0
+            return self._begin(state, t, reverse=self._planned[0].reverse)
         if towards_xy is not None:
             bearing = math.atan2(towards_xy[1] - state.y, towards_xy[0] - state.x)
             if abs(wrap_angle(bearing - state.theta)) > self.config.heading_tolerance_rad:
@@ -131,7 +137,10 @@ class Recovery:
         return DriveCommand(-speed if current.reverse else speed, current.delta)
 
     def _continue(self, state: State, t: float, reverse: bool) -> bool:
-        """Start the next arc if the heading is still off and arcs are left."""
+        """Start the next arc: the next planned one, or (greedy) if the heading is still off and
+        arcs are left."""
+        if self._planned:
+            return self._begin(state, t, reverse)
         if self._target is None or self._arcs >= self.config.max_arcs:
             return False
         if abs(wrap_angle(self._target - state.theta)) <= self.config.heading_tolerance_rad:
@@ -140,7 +149,7 @@ class Recovery:
 
     def _begin(self, state: State, t: float, reverse: bool) -> bool:
         assert self._field is not None
-        chosen = self.choose(self._field, state, reverse, self._target)
+        chosen = self._planned.pop(0) if self._planned else self.choose(self._field, state, reverse, self._target)
         if chosen is None:
             return False
         self._arc = chosen

@@ -450,6 +450,12 @@ class RRTConfig:
     # Deviation (stack/planning/guide.py, README): when RRT finds no path in its budget, a grid
     # route on cells this size [m] over the same clearance test stands in for it; 0 disables it.
     guide_cell_m: float = 0.1
+    # Deviation (guide.py, README): whenever no earlier path is still clear to the goal, the grid
+    # route (the shortest one at this clearance) seeds RRT as its warm start, so the route's
+    # topology is the shortest, not RRT's first find (with the whole map known, RRT's first path
+    # on MIT Building 31 was 48 m where the route is 26 m). False: the guide only stands in for a
+    # failed RRT.
+    guide_seeds: bool = True
 
     def __post_init__(self) -> None:
         _positive(self, "max_time_s", "max_iterations", "obstacle_radius_m", "range_m",
@@ -565,10 +571,27 @@ class RecoveryConfig:
     heading_tolerance_rad: float = 0.8  # plan direction this far off the heading -> K-turn
     max_arcs: int = 6  # per manoeuvre
     max_attempts: int = 5
+    # The searched manoeuvre onto the planned path (stack/control/manoeuvre.py, Hybrid A*); the
+    # greedy arcs above remain for when there is no path or the search finds nothing.
+    search: bool = True
+    search_step_m: float = 0.3  # length of one expansion [m]
+    search_cell_m: float = 0.1  # position bin [m]
+    search_heading_bins: int = 72  # heading bins (5 deg)
+    search_expansions: int = 4000  # node budget per search
+    reverse_cost: float = 1.5  # cost per metre in reverse / forward
+    switch_cost: float = 1.0  # cost of a change of direction [m equivalent]
+    comfort_m: float = 0.2  # arcs whose footprint comes closer than this cost up to 2x [m]
+    align_offset_m: float = 0.2  # goal: footprint centre this close to the path [m]
+    align_heading_rad: float = 0.2  # goal: heading this close to the path's tangent [rad]
 
     def __post_init__(self) -> None:
         _positive(self, "stopped_speed_mps", "after_s", "distance_m", "min_arc_m", "speed_mps",
-                  "heading_tolerance_rad", "max_arcs")
+                  "heading_tolerance_rad", "max_arcs", "search_step_m", "search_cell_m",
+                  "search_heading_bins", "search_expansions", "comfort_m", "align_offset_m",
+                  "align_heading_rad")
+        _nonnegative(self, "switch_cost")
+        if self.reverse_cost < 1.0:
+            raise ConfigError(f"RecoveryConfig.reverse_cost must be >= 1, got {self.reverse_cost}")
         _nonnegative(self, "margin_m", "max_attempts")
         if not self.steering_candidates:
             raise ConfigError("RecoveryConfig.steering_candidates must not be empty")

@@ -10,7 +10,8 @@ an obstacle's edge is half a cell closer than the value says.
 ``ClearanceChecker`` answers "is this point at least ``radius_m`` from every obstacle": the RRT
 validity callback (one point, pure Python, returns a Python ``bool`` as OMPL's bindings need),
 line-of-sight for pruning and warm-start truncation, and the smoothed-curve check. It reads the
-field bilinearly, like ``DistanceField.at``. Off the field it uses the lower bound
+field bilinearly, like ``DistanceField.at``; the one-point and segment tests run compiled
+(``stack.planning.clearance_kernels``), the many-point ones in numpy. Off the field it uses the lower bound
 ``d(p)^2 >= d(q)^2 + |p - q|^2`` (q = p projected onto the field, which is convex and holds every
 obstacle) when outside counts as free, and rejects the point otherwise.
 
@@ -30,6 +31,7 @@ from numpy.typing import NDArray
 
 from stack.core import DistanceField, OccupancyGrid, Pose2D
 from stack.core.config import ClearanceConfig
+from stack.planning import clearance_kernels as kern
 
 OCCUPIED_FROM = 50  # cell codes >= this are obstacles (ROS probability semantics)
 NO_OBSTACLE_M = 1.0e6  # clearance reported when a map holds no obstacle at all [m]
@@ -87,8 +89,9 @@ class ClearanceChecker:
     relax_radius_m: float = 0.0  # radius of the relaxed zone [m]
     relaxed_clearance_m: float = 0.0  # clearance required inside the zone [m]
     # dataclasses.field in full: the attribute ``field`` above shadows the bare name here.
-    _view: memoryview = dataclasses.field(init=False, repr=False)
+    _view: NDArray[np.float32] = dataclasses.field(init=False, repr=False)
     _frame: tuple[float, ...] = dataclasses.field(init=False, repr=False)
+    _kframe: NDArray[np.float64] = dataclasses.field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         d = np.ascontiguousarray(self.field.distance_m, dtype=np.float32)
@@ -96,11 +99,15 @@ class ClearanceChecker:
         if h < 2 or w < 2:
             raise ValueError(f"ClearanceChecker: field must be at least 2x2 cells, got {d.shape}")
         o = self.field.origin
-        object.__setattr__(self, "_view", d.data)  # the array's buffer: memoryview(d)
-        # Python floats throughout, so the checks return Python bools (OMPL's bindings need them).
+        object.__setattr__(self, "_view", d)
         object.__setattr__(self, "_frame", (float(o.x), float(o.y), math.cos(o.yaw), math.sin(o.yaw),
                                             1.0 / float(self.field.resolution), float(w - 1), float(h - 1)))
         object.__setattr__(self, "radius_m", float(self.radius_m))
+        relax = None if self.relax_center is None else (*self.relax_center, float(self.relax_radius_m),
+                                                         float(self.relaxed_clearance_m))
+        object.__setattr__(self, "_kframe", kern.pack_frame(
+            float(o.x), float(o.y), float(o.yaw), float(self.field.resolution), w, h,
+            outside_free=self.outside_free, radius_m=self.radius_m, relax=relax, step_m=self.step_m))
 
     @property
     def step_m(self) -> float:
@@ -121,29 +128,11 @@ class ClearanceChecker:
 
     def clearance_at(self, x: float, y: float) -> float:
         """Clearance [m] at one world point (off the field: the lower bound, or 0 if not free)."""
-        ox, oy, c, s, inv, wmax, hmax = self._frame
-        dx, dy = x - ox, y - oy
-        gx = (c * dx + s * dy) * inv - 0.5
-        gy = (-s * dx + c * dy) * inv - 0.5
-        cx = min(max(gx, 0.0), wmax)
-        cy = min(max(gy, 0.0), hmax)
-        x0 = min(int(cx), int(wmax) - 1)
-        y0 = min(int(cy), int(hmax) - 1)
-        fx, fy = cx - x0, cy - y0
-        v = self._view
-        d = ((v[y0, x0] * (1.0 - fx) + v[y0, x0 + 1] * fx) * (1.0 - fy)
-             + (v[y0 + 1, x0] * (1.0 - fx) + v[y0 + 1, x0 + 1] * fx) * fy)
-        if cx == gx and cy == gy:
-            return d
-        if not self.outside_free:
-            return 0.0
-        off = math.hypot(gx - cx, gy - cy) / inv
-        return math.sqrt(d * d + off * off)
+        return kern.clearance_point(self._view, self._kframe, x, y)
 
     def is_valid(self, x: float, y: float) -> bool:
-        """Whether a world point [m] has the required clearance (a Python bool)."""
-        d = self.clearance_at(x, y)
-        return d >= self.radius_m or self._relaxed_ok(x, y, d)
+        """Whether a world point [m] has the required clearance (a Python bool, as OMPL needs)."""
+        return kern.point_valid(self._view, self._kframe, x, y)
 
     # ------------------------------------------------------------------ many points
 
@@ -186,38 +175,18 @@ class ClearanceChecker:
 
     def trace(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> float | None:
         """Walk the segment a -> b; None if it is clear, else the arc length [m] of the last
-        valid sample before the first invalid one (-1.0 if ``a`` itself is invalid).
+        valid sample before the first invalid one (-1.0 if ``a`` itself is invalid). Sphere
+        tracing, never below ``step_m`` (``clearance_kernels.trace_segment``)."""
+        r = kern.trace_segment(self._view, self._kframe, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+        return None if r == kern.CLEAR else float(r)
 
-        Sphere tracing: the interpolated field changes by at most sqrt(3) per metre (bilinear on
-        a 1-Lipschitz grid, plus the off-field bound), so from a point with clearance d the next
-        ``(d - threshold) / 2`` metres cannot become invalid; steps never drop below ``step_m``.
-        """
-        ax, ay = float(a[0]), float(a[1])
-        dx, dy = float(b[0]) - ax, float(b[1]) - ay
-        length = math.hypot(dx, dy)
-        ux, uy = (dx / length, dy / length) if length > 0 else (0.0, 0.0)
-        thr = self.radius_m if self.relax_center is None else min(self.radius_m, self.relaxed_clearance_m)
-        step = self.step_m
-        s, last = 0.0, -1.0
-        while True:
-            x, y = ax + ux * s, ay + uy * s
-            d = self.clearance_at(x, y)
-            if d < self.radius_m and not self._relaxed_ok(x, y, d):
-                return last
-            if s >= length:
-                return None
-            last = s
-            s = min(s + max(0.5 * (d - thr), step), length)
+    def trace_xy(self, ax: float, ay: float, bx: float, by: float) -> bool:
+        """Whether the segment (ax, ay) -> (bx, by) is clear: RRT's motion check, without arrays."""
+        return kern.trace_segment(self._view, self._kframe, ax, ay, bx, by) == kern.CLEAR
 
     def segment_valid(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
         """Whether the straight segment a -> b keeps the required clearance everywhere."""
         return self.trace(a, b) is None
-
-    def _relaxed_ok(self, x: float, y: float, d: float) -> bool:
-        if self.relax_center is None:
-            return False
-        return (math.hypot(x - self.relax_center[0], y - self.relax_center[1]) <= self.relax_radius_m
-                and d >= self.relaxed_clearance_m)
 
     def truncate(self, polyline: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
         """The longest collision-free prefix of a (N, 2) polyline, and whether it is all of it.

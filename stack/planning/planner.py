@@ -29,7 +29,7 @@ from stack.planning.g2cbs import SmoothedPath, smooth
 from stack.planning.guide import guide_path
 from stack.planning.horizon import HorizonPoint, horizon_point
 from stack.planning.prune import prune
-from stack.planning.rrt import RRTResult, RRTStatus, admit_start, solve_rrt
+from stack.planning.rrt import RRTResult, RRTStatus, admit_start, solve_rrt, warm_chain
 from stack.planning.velocity import parameterise
 
 
@@ -41,6 +41,10 @@ class PlannerConfig:
     rrt: RRTConfig = field(default_factory=RRTConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     horizon_s: float = 2.0  # H of the direct transcription [s] (TranscriptionConfig.horizon_s)
+    # Budget latency (LoopConfig.latency = "budget") assumes every stage fits its budget, so RRT
+    # stops on RRTConfig.max_iterations alone: the run no longer depends on this machine's speed
+    # or load (the 0.05 s wall-clock cap made "deterministic" cells differ between runs).
+    iteration_capped: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.horizon_s) and self.horizon_s > 0):
@@ -48,7 +52,8 @@ class PlannerConfig:
 
     @classmethod
     def from_stack(cls, config: StackConfig) -> PlannerConfig:
-        return cls(config.clearance, config.rrt, config.smoothing, config.transcription.horizon_s)
+        return cls(config.clearance, config.rrt, config.smoothing, config.transcription.horizon_s,
+                   iteration_capped=config.loop.latency == "budget")
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,8 +141,18 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
         prev_path = previous.rrt.path
     lead = _lead_in(problem, goal, checker, config)
     rrt_start = start if lead is None else lead
-    raw = solve_rrt(checker, rrt_start, goal, config.rrt, rng, bounds=(lo, hi), previous_path=prev_path)
-    if raw.status is RRTStatus.FAILED and config.rrt.guide_cell_m > 0:
+    route, guide_s = None, 0.0
+    if (config.rrt.guide_cell_m > 0 and config.rrt.guide_seeds
+            and not _reusable(prev_path, rrt_start, goal, checker, config)):
+        t_g = time.perf_counter()
+        route = guide_path(admit_start(checker, rrt_start) or checker, rrt_start, goal, config.rrt.guide_cell_m)
+        guide_s = time.perf_counter() - t_g
+        prev_path = route if route is not None else prev_path
+    raw = solve_rrt(checker, rrt_start, goal, config.rrt, rng, bounds=(lo, hi), previous_path=prev_path,
+                    time_capped=not config.iteration_capped)
+    if route is not None:
+        raw = dataclasses.replace(raw, guided=True, time_s=raw.time_s + guide_s)
+    elif raw.status is RRTStatus.FAILED and config.rrt.guide_cell_m > 0 and guide_s == 0.0:
         raw = _guided(raw, checker, rrt_start, goal, config.rrt.guide_cell_m)
     if lead is not None and raw.path is not None:
         raw = dataclasses.replace(raw, path=np.vstack([start, raw.path]))
@@ -165,6 +180,16 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     t5 = time.perf_counter()
     timings = PlanTimings(t_clear, raw.time_s, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
     return PlanResult(status, goal, dist, raw, timings, problem.t_s, pruned, smoothed, path, target)
+
+
+def _reusable(previous: NDArray[np.float64] | None, start: NDArray[np.float64], goal: NDArray[np.float64],
+              checker: ClearanceChecker, config: PlannerConfig) -> bool:
+    """Whether last cycle's raw path, re-anchored at ``start``, is still clear to the goal (RRT
+    would return it as it is; see rrt.warm_chain)."""
+    if previous is None or len(previous) < 2 or not config.rrt.warm_start:
+        return False
+    chain, complete = warm_chain(previous, start, admit_start(checker, start) or checker)
+    return complete and math.hypot(*(chain[-1] - goal)) <= config.rrt.goal_tolerance_m
 
 
 def _guided(raw: RRTResult, checker: ClearanceChecker, start: NDArray[np.float64], goal: NDArray[np.float64],

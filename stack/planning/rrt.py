@@ -1,9 +1,9 @@
 """Warm-started RRT over the clearance field with OMPL (Sec. IV-B-2, IV-B-3).
 
 A standard RRT (LaValle 1998; OMPL's ``geometric.RRT``) in the 2-D xy space. A state is valid
-when its clearance is at least ``RRTConfig.obstacle_radius_m`` (0.4 m). Motions are checked by
-a vectorised validator that samples every half cell, so a one-cell wall cannot be stepped over
-(OMPL's default resolution, 1 % of the space's extent, would). The search stops after
+when its clearance is at least ``RRTConfig.obstacle_radius_m`` (0.4 m). Motions are checked by a compiled sphere-tracing
+validator (``clearance_kernels``) that steps at most half a cell near walls, so a one-cell wall
+cannot be stepped over (OMPL's default resolution, 1 % of the space's extent, would). The search stops after
 ``max_time_s`` (0.05 s) or ``max_iterations`` (20000): OMPL has no iteration condition, so a
 counting callable is or'ed with the timed condition; it is evaluated once per iteration.
 
@@ -25,7 +25,8 @@ Reproducibility: OMPL's RNG is process-global. ``ompl.util.RNG.setSeed`` re-seed
 that seeds every RNG created afterwards; in the OMPL 2.x wheel it also works after the first use
 (it logs an error that is silenced here). Each solve draws a seed from the caller's
 ``np.random.Generator`` and sets it before building the planner, so a solve that ends on the
-iteration cap or the goal is reproducible; one cut by the time cap is not.
+iteration cap or the goal is reproducible; one cut by the time cap is not, which is why budget
+latency runs without it (``PlannerConfig.iteration_capped``).
 """
 
 from __future__ import annotations
@@ -76,14 +77,14 @@ class RRTResult:
 
 
 class _SegmentValidator(ob.MotionValidator):
-    """OMPL motion validator: one vectorised clearance check per motion."""
+    """OMPL motion validator: one compiled sphere-traced clearance check per motion."""
 
     def __init__(self, si: ob.SpaceInformation, checker: ClearanceChecker) -> None:
         super().__init__(si)
         self._checker = checker
 
     def checkMotion(self, s1: ob.State, s2: ob.State) -> bool:  # noqa: N802 (OMPL's name)
-        return self._checker.segment_valid(np.array([s1[0], s1[1]]), np.array([s2[0], s2[1]]))
+        return self._checker.trace_xy(s1[0], s1[1], s2[0], s2[1])
 
 
 def warm_chain(previous: NDArray[np.float64], start_xy: NDArray[np.float64],
@@ -145,11 +146,12 @@ def _ompl_seed(rng: np.random.Generator) -> None:
 def solve_rrt(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy: NDArray[np.float64],
               config: RRTConfig, rng: np.random.Generator, *,
               bounds: tuple[NDArray[np.float64], NDArray[np.float64]],
-              previous_path: NDArray[np.float64] | None = None) -> RRTResult:
+              previous_path: NDArray[np.float64] | None = None, time_capped: bool = True) -> RRTResult:
     """Plan a raw path from ``start_xy`` to within ``goal_tolerance_m`` of ``goal_xy`` [m].
 
     ``checker`` carries the obstacle radius; ``bounds`` (lo, hi) is the sampling box in the world
     frame [m]; ``previous_path`` (N, 2) is last cycle's raw path for the warm start.
+    ``time_capped=False`` drops the ``max_time_s`` cap (budget latency: reproducible on any machine).
     """
     t0 = time.perf_counter()
     start = np.asarray(start_xy, dtype=np.float64)
@@ -185,9 +187,9 @@ def solve_rrt(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy:
     space = ob.RealVectorStateSpace(2)
     lo, hi = bounds
     rb = ob.RealVectorBounds(2)
-    for k in range(2):
-        rb.setLow(k, float(min(lo[k], start[k], goal[k])))
-        rb.setHigh(k, float(max(hi[k], start[k], goal[k])))
+    for k in range(2):  # every seed inside: OMPL skips start states out of bounds
+        rb.setLow(k, float(min(lo[k], goal[k], seeds[:, k].min())))
+        rb.setHigh(k, float(max(hi[k], goal[k], seeds[:, k].max())))
     space.setBounds(rb)
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(lambda s: checker.is_valid(s[0], s[1]))
@@ -217,8 +219,9 @@ def solve_rrt(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy:
         count[0] += 1
         return count[0] > config.max_iterations
 
-    ptc = ob.plannerOrTerminationCondition(ob.PlannerTerminationCondition(iteration_cap),
-                                           ob.timedPlannerTerminationCondition(config.max_time_s))
+    ptc = ob.PlannerTerminationCondition(iteration_cap)
+    if time_capped:
+        ptc = ob.plannerOrTerminationCondition(ptc, ob.timedPlannerTerminationCondition(config.max_time_s))
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_WARN)
     try:

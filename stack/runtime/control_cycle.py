@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stack.control.fallback import brake_along
+from stack.control.manoeuvre import plan_manoeuvre
 from stack.control.recovery import Recovery
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
@@ -41,6 +42,8 @@ class CycleResult:
     gains: Gains | None  # TVLQR gains along ``trajectory``
     compute_s: float  # wall time of the whole cycle [s]
     stage_s: dict[str, float] = field(default_factory=dict)  # per-stage wall time [s]
+    dt_solves: int = 0  # DT solver calls this cycle (the first, and the nearer retry if it failed)
+    dt_failures: int = 0  # of those, the ones that did not succeed
 
     @property
     def ok(self) -> bool:
@@ -80,6 +83,7 @@ class ControlCycle:
         self._stuck_since: float | None = None
         self._field: DistanceField | None = None  # clearance of the latest planning map
         self._towards: tuple[float, float] | None = None  # the latest plan's horizon point
+        self._route: np.ndarray | None = None  # (N, 2) the latest plan's dense path [m]
 
     def run(self, planning_map: OccupancyGrid, state: State, goal_xy: tuple[float, float], v_max: float,
             t: float) -> CycleResult:
@@ -93,17 +97,21 @@ class ControlCycle:
         self._field = result.field
         if result.horizon is not None:
             self._towards = (float(result.horizon.xy[0]), float(result.horizon.xy[1]))
+        self._route = result.path.xy if result.path is not None else None
         t1 = time.perf_counter()
         if result.rrt.path is not None:
             self._previous_plan = result
         dt_result: TranscriptionResult | None = None
+        solves = failures = 0
         if result.ok and result.horizon is not None and result.path is not None:
             v_cap = float(np.clip(v_max, veh.v_min, veh.v_ceiling))
             dt_result = self.solver.solve(self._problem(result.horizon, state, result, v_cap, t),
                                           self._previous_dt)
+            solves, failures = 1, int(not dt_result.ok)
             if not dt_result.ok:  # one retry towards a nearer horizon point (H / 2), cold
                 near = horizon_point(result.path, state_xy(state), 0.5 * cfg.transcription.horizon_s)
                 retry = self.solver.solve(self._problem(near, state, result, v_cap, t), None)
+                solves, failures = 2, 1 + int(not retry.ok)
                 dt_result = retry if retry.ok else dt_result
             trajectory = dt_result.trajectory
             self._previous_dt = dt_result if dt_result.ok else None
@@ -122,7 +130,7 @@ class ControlCycle:
         stage = {"clearance": result.timings.clearance_s, "rrt": result.timings.rrt_s,
                  "smooth": result.timings.prune_s + result.timings.smooth_s + result.timings.velocity_s,
                  "plan": t1 - t0, "dt_solve": t2 - t1, "tvlqr": t3 - t2}
-        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage)
+        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures)
 
     def _problem(self, h: HorizonPoint, state: State, result: PlanResult, v_max: float,
                  t: float) -> TranscriptionProblem:
@@ -143,7 +151,9 @@ class ControlCycle:
         on along a path no solve could make feasible ends in the wall it was heading for. Once it
         has stood still with failing cycles for ``RecoveryConfig.after_s`` it backs up, or
         turns in several moves towards the latest horizon point, on arcs that keep clear on the
-        latest planning map (control/recovery.py); the planner takes over when that ends.
+        latest planning map (control/recovery.py); when the latest plan has a path, the whole
+        manoeuvre onto it is searched first (control/manoeuvre.py). The planner takes over when
+        that ends.
         """
         rec = self.config.recovery
         if self.recovery.active:
@@ -166,7 +176,11 @@ class ControlCycle:
         elif (rec.enabled and self.recoveries < rec.max_attempts and self._field is not None
               and t - self._stuck_since >= rec.after_s):
             self._stuck_since = t  # no admissible arc: look again after another after_s
-            if self.recovery.start(self._field, state, t, self._towards):
+            planned = None
+            if rec.search and self._route is not None:
+                planned = plan_manoeuvre(self._field, state, self._route, rec, self.config.vehicle,
+                                         goal_clearance_m=self.config.transcription.obstacle_radius_m)
+            if self.recovery.start(self._field, state, t, self._towards, planned):
                 self.recoveries += 1
                 move = self.recovery.command(state, t)
                 if move is not None:

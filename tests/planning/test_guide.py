@@ -1,4 +1,5 @@
-"""The grid guide that stands in for RRT when RRT finds no path within its budget."""
+"""The grid guide: the route that seeds RRT whenever no earlier path is still clear, and that
+stands in for RRT when RRT finds no path within its budget."""
 
 from __future__ import annotations
 
@@ -54,8 +55,9 @@ def test_no_route_no_guide() -> None:
 
 
 @pytest.mark.parametrize("guide_cell_m", [0.1, 0.0])
-def test_plan_uses_the_guide_only_where_rrt_failed(guide_cell_m: float) -> None:
+def test_without_seeding_the_guide_stands_in_only_where_rrt_failed(guide_cell_m: float) -> None:
     cfg = PlannerConfig.from_stack(StackConfig())
+    cfg = dataclasses.replace(cfg, rrt=dataclasses.replace(cfg.rrt, guide_seeds=False))
     starved = dataclasses.replace(cfg, rrt=dataclasses.replace(cfg.rrt, max_iterations=5, guide_cell_m=guide_cell_m,
                                                                lead_in_min_m=0.0, lead_in_time_s=0.0))
     problem = PlanningProblem(_serpentine(), Pose2D(*START, 0.0), 0.0, GOAL, 3.0)
@@ -68,3 +70,24 @@ def test_plan_uses_the_guide_only_where_rrt_failed(guide_cell_m: float) -> None:
         assert r.status is PlanStatus.FAILED and not r.rrt.guided
     easy = plan(dataclasses.replace(problem, goal_xy=np.array([10.0, 1.1])), cfg, np.random.default_rng(0))
     assert easy.status is PlanStatus.OK and not easy.rrt.guided  # RRT solved it: no guide
+
+
+def _two_ways() -> OccupancyGrid:
+    """20 x 10 m, a wall across x = 10 with a gap at each end: the bottom gap is on the straight
+    line from start to goal, the top one a ~16 m detour."""
+    data = np.zeros((100, 200), dtype=np.int8)
+    data[:2, :] = data[-2:, :] = OCCUPIED
+    data[:, :2] = data[:, -2:] = OCCUPIED
+    carve(data, 9.8, 1.4, 10.2, 8.6, OCCUPIED)
+    return OccupancyGrid(data, RES)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_route_seeds_rrt_so_the_plan_takes_the_short_way(seed: int) -> None:
+    cfg = PlannerConfig.from_stack(StackConfig())
+    problem = PlanningProblem(_two_ways(), Pose2D(2.0, 1.0, 0.0), 0.0, np.array([18.0, 1.0]), 3.0)
+    first = plan(problem, cfg, np.random.default_rng(seed))
+    assert first.status is PlanStatus.OK and first.rrt.guided and first.rrt.reused
+    assert first.path is not None and first.path.xy[:, 1].max() < 2.5  # through the bottom gap
+    again = plan(problem, cfg, np.random.default_rng(seed + 10), first)
+    assert again.rrt.reused and not again.rrt.guided  # still clear: kept, no new route

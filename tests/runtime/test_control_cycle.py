@@ -1,4 +1,5 @@
-"""ControlCycle's warm start: a raw path the DT could not follow does not seed the next RRT."""
+"""ControlCycle's warm start: a raw path the DT could not follow does not seed the next RRT; each
+cycle counts its DT solves and their failures (TrialMetrics.dt_failure_rate)."""
 
 import dataclasses
 
@@ -42,4 +43,15 @@ def test_a_path_the_dt_failed_on_is_not_reused() -> None:
     assert first.plan.ok and not first.ok
     second = cycle.run(_hall(), state, goal, 3.0, 0.2)
     assert second.plan.ok
-    assert not second.plan.rrt.warm_started  # searched afresh, not the failed path again
+    # searched afresh (the grid route, or a cold RRT), not the failed path again
+    assert second.plan.rrt.guided or not second.plan.rrt.warm_started
+
+
+def test_a_cycle_counts_its_dt_solves_and_failures() -> None:
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    state, goal = State(0.0, 0.0, 2.0, 0.0, 0.0), (15.0, 0.0)
+    ok = cycle.run(_hall(), state, goal, 3.0, 0.0)
+    assert (ok.dt_solves, ok.dt_failures) == (1, 0)
+    cycle.solver = _FailingSolver(cycle.solver)
+    failed = cycle.run(_hall(), state, goal, 3.0, 0.2)
+    assert (failed.dt_solves, failed.dt_failures) == (2, 2)  # the first solve and the nearer retry
