@@ -424,9 +424,14 @@ class ClearanceConfig:
 
     unknown_is_free: bool = True
     window_margin_m: float = 8.0  # the field covers the robot-goal box plus this margin [m]
+    # Deviation (planning/prune.py, planning/guide.py, README): the route and its shortcuts keep
+    # this much clearance where the map has the room (a footprint corner is 0.31 m from the
+    # centre); at or below RRTConfig.obstacle_radius_m, the paper's corner-cutting prune.
+    prefer_m: float = 0.6
 
     def __post_init__(self) -> None:
         _positive(self, "window_margin_m")
+        _nonnegative(self, "prefer_m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -456,11 +461,13 @@ class RRTConfig:
     # on MIT Building 31 was 48 m where the route is 26 m). False: the guide only stands in for a
     # failed RRT.
     guide_seeds: bool = True
+    guide_clearance_weight: float = 3.0  # the route's cost per metre grows by up to this near walls
 
     def __post_init__(self) -> None:
         _positive(self, "max_time_s", "max_iterations", "obstacle_radius_m", "range_m",
                   "goal_tolerance_m")
-        _nonnegative(self, "bounds_margin_m", "lead_in_min_m", "lead_in_time_s", "guide_cell_m")
+        _nonnegative(self, "bounds_margin_m", "lead_in_min_m", "lead_in_time_s", "guide_cell_m",
+                     "guide_clearance_weight")
         if not 0 <= self.goal_bias <= 1:
             raise ConfigError(f"RRTConfig.goal_bias must be in [0, 1], got {self.goal_bias}")
 

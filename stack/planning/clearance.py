@@ -180,6 +180,11 @@ class ClearanceChecker:
         r = kern.trace_segment(self._view, self._kframe, float(a[0]), float(a[1]), float(b[0]), float(b[1]))
         return None if r == kern.CLEAR else float(r)
 
+    def segment_clearance(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+        """The least clearance [m] along the segment a -> b (samples ``step_m`` apart)."""
+        return float(kern.segment_min_clearance(self._view, self._kframe, float(a[0]), float(a[1]),
+                                                float(b[0]), float(b[1])))
+
     def trace_xy(self, ax: float, ay: float, bx: float, by: float) -> bool:
         """Whether the segment (ax, ay) -> (bx, by) is clear: RRT's motion check, without arrays."""
         return kern.trace_segment(self._view, self._kframe, ax, ay, bx, by) == kern.CLEAR

@@ -108,3 +108,16 @@ def trace_segment(d: NDArray[np.float32], f: NDArray[np.float64], ax: float, ay:
             return CLEAR
         last = s
         s = min(s + max(0.5 * (c - thr), f[STEP]), length)
+
+
+@njit(cache=True, nogil=True)
+def segment_min_clearance(d: NDArray[np.float32], f: NDArray[np.float64], ax: float, ay: float,
+                          bx: float, by: float) -> float:
+    """The least clearance [m] at samples at most STEP apart from a to b (both included)."""
+    length = math.hypot(bx - ax, by - ay)
+    n = max(int(math.ceil(length / f[STEP])), 1)
+    least = math.inf
+    for i in range(n + 1):
+        t = i / n
+        least = min(least, clearance_point(d, f, ax + t * (bx - ax), ay + t * (by - ay)))
+    return least

@@ -14,7 +14,13 @@ as for RRT), from the RRT start to the goal, each snapped to the nearest valid c
 guide cell. Its polyline is then held to exactly the RRT's own segment test, so the cycle treats
 it as an RRT path: pruning and G2CBS shorten and smooth it, and the next cycle's warm start
 reuses it. Cost: the graph over the cropped field (robot-goal box + margin) at 0.1 m cells,
-~10k-100k nodes, a few to tens of milliseconds, paid only in cycles whose RRT failed.
+~10k-100k nodes, 20-120 ms on the development buildings, paid only in cycles that have no
+earlier path still clear to the goal (``RRTConfig.guide_seeds``) or whose RRT failed.
+
+Centred (``prefer_m``): an edge costs its length times ``1 + weight * max(0, prefer_m - c) /
+prefer_m``, c the lesser clearance of its two cells, so where a corridor or door is narrower than
+2 x ``prefer_m`` the route keeps to its middle, and elsewhere stays ``prefer_m`` off the walls;
+the simplification keeps that clearance (up to ``prefer_m``), as the prune does.
 """
 
 from __future__ import annotations
@@ -32,8 +38,9 @@ _STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # (drow, dcol); the graph is undirec
 
 
 def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy: NDArray[np.float64],
-               cell_m: float) -> NDArray[np.float64] | None:
-    """(N, 2) polyline start -> goal [m] whose every segment passes ``checker``, or None."""
+               cell_m: float, *, prefer_m: float = 0.0, weight: float = 0.0) -> NDArray[np.float64] | None:
+    """(N, 2) polyline start -> goal [m] whose every segment passes ``checker``, or None;
+    ``prefer_m`` and ``weight`` centre it (module docstring)."""
     f = checker.field
     h, w = f.distance_m.shape
     extent = np.array([w * f.resolution, h * f.resolution])
@@ -43,6 +50,8 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
     local = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)  # (n_y * n_x, 2) in the field's frame
     centres = f.origin.transform(local)
     valid = checker.valid_many(centres).reshape(n_y, n_x)
+    clear = checker.clearance_many(centres).reshape(n_y, n_x)
+    centred = prefer_m > checker.radius_m and weight > 0
     s = _snap(centres, valid, start_xy, cell_m)
     g = _snap(centres, valid, goal_xy, cell_m)
     if s is None or g is None:
@@ -59,7 +68,12 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
         ok = (a >= 0) & (b >= 0)
         rows.append(a[ok])
         cols.append(b[ok])
-        weights.append(np.full(int(ok.sum()), math.hypot(dr * extent[1] / n_y, dc * extent[0] / n_x)))
+        step = math.hypot(dr * extent[1] / n_y, dc * extent[0] / n_x)
+        if centred:
+            c = np.minimum(clear[r0:r1, c0:c1], clear[r0 + dr:r1 + dr, c0 + dc:c1 + dc])[ok]
+            weights.append(step * (1.0 + weight * np.maximum(prefer_m - c, 0.0) / prefer_m))
+        else:
+            weights.append(np.full(int(ok.sum()), step))
     graph = sp.csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(len(cells), len(cells)))
     src, dst = int(index.flat[s]), int(index.flat[g])
@@ -69,9 +83,12 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
     chain = [dst]
     while chain[-1] != src:
         chain.append(int(pred[chain[-1]]))
-    pts = centres[cells[np.array(chain[::-1])]]
+    route = cells[np.array(chain[::-1])]
+    pts = centres[route]
+    ends = [checker.clearance_at(float(p[0]), float(p[1])) for p in (start_xy, goal_xy)]
+    room = np.concatenate([[ends[0]], clear.ravel()[route], [ends[1]]]) if centred else None
     path = _simplify(np.vstack([np.asarray(start_xy, dtype=np.float64), pts, np.asarray(goal_xy, dtype=np.float64)]),
-                     checker)
+                     checker, room, prefer_m)
     for a, b in zip(path[:-1], path[1:], strict=True):
         if not checker.segment_valid(a, b):
             return None
@@ -87,14 +104,25 @@ def _snap(centres: NDArray[np.float64], valid: NDArray[np.bool_], xy: NDArray[np
     return k if d[k] <= 1.5 * cell_m else None
 
 
-def _simplify(path: NDArray[np.float64], checker: ClearanceChecker) -> NDArray[np.float64]:
+def _simplify(path: NDArray[np.float64], checker: ClearanceChecker, room: NDArray[np.float64] | None = None,
+              prefer_m: float = 0.0) -> NDArray[np.float64]:
     """Drop cell centres a straight segment can skip (greedy, keeps the ends): fewer vertices for
-    pruning and G2CBS, and no staircase of 0.1 m steps."""
+    pruning and G2CBS, and no staircase of 0.1 m steps. With ``room`` (the (N,) clearance of the
+    vertices), a skip keeps min(prefer_m, the least room between its ends) too."""
+
+    def skips(i: int, j: int) -> bool:
+        if not checker.segment_valid(path[i], path[j]):
+            return False
+        if room is None:
+            return True
+        need = min(prefer_m, float(room[i:j + 1].min()))
+        return checker.segment_clearance(path[i], path[j]) >= need - 1e-6
+
     out = [path[0]]
     i = 0
     while i < len(path) - 1:
         j = len(path) - 1
-        while j > i + 1 and not checker.segment_valid(path[i], path[j]):
+        while j > i + 1 and not skips(i, j):
             j = (i + 1 + j) // 2 if j - i > 8 else j - 1
         out.append(path[j])
         i = j

@@ -145,7 +145,8 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     if (config.rrt.guide_cell_m > 0 and config.rrt.guide_seeds
             and not _reusable(prev_path, rrt_start, goal, checker, config)):
         t_g = time.perf_counter()
-        route = guide_path(admit_start(checker, rrt_start) or checker, rrt_start, goal, config.rrt.guide_cell_m)
+        route = guide_path(admit_start(checker, rrt_start) or checker, rrt_start, goal, config.rrt.guide_cell_m,
+                           prefer_m=config.clearance.prefer_m, weight=config.rrt.guide_clearance_weight)
         guide_s = time.perf_counter() - t_g
         prev_path = route if route is not None else prev_path
     raw = solve_rrt(checker, rrt_start, goal, config.rrt, rng, bounds=(lo, hi), previous_path=prev_path,
@@ -153,7 +154,7 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     if route is not None:
         raw = dataclasses.replace(raw, guided=True, time_s=raw.time_s + guide_s)
     elif raw.status is RRTStatus.FAILED and config.rrt.guide_cell_m > 0 and guide_s == 0.0:
-        raw = _guided(raw, checker, rrt_start, goal, config.rrt.guide_cell_m)
+        raw = _guided(raw, checker, rrt_start, goal, config)
     if lead is not None and raw.path is not None:
         raw = dataclasses.replace(raw, path=np.vstack([start, raw.path]))
     status = _FROM_RRT[raw.status]
@@ -169,7 +170,9 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
                           raw.path, None, path, target)
     t1 = time.perf_counter()
     # The lead-in vertex is kept: pruning would shortcut it away (it exists for the heading).
-    pruned = prune(raw.path, checker) if lead is None else np.vstack([start, prune(raw.path[1:], checker)])
+    prefer = config.clearance.prefer_m
+    pruned = (prune(raw.path, checker, prefer) if lead is None
+              else np.vstack([start, prune(raw.path[1:], checker, prefer)]))
     t2 = time.perf_counter()
     smoothed = smooth(pruned, config.smoothing, checker)
     t3 = time.perf_counter()
@@ -193,10 +196,11 @@ def _reusable(previous: NDArray[np.float64] | None, start: NDArray[np.float64], 
 
 
 def _guided(raw: RRTResult, checker: ClearanceChecker, start: NDArray[np.float64], goal: NDArray[np.float64],
-            cell_m: float) -> RRTResult:
+            config: PlannerConfig) -> RRTResult:
     """RRT's failed result, or the grid guide's path in its place (stack/planning/guide.py)."""
     t0 = time.perf_counter()
-    path = guide_path(admit_start(checker, start) or checker, start, goal, cell_m)
+    path = guide_path(admit_start(checker, start) or checker, start, goal, config.rrt.guide_cell_m,
+                      prefer_m=config.clearance.prefer_m, weight=config.rrt.guide_clearance_weight)
     spent = raw.time_s + time.perf_counter() - t0
     if path is None:
         return dataclasses.replace(raw, time_s=spent)

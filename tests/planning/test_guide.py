@@ -91,3 +91,15 @@ def test_the_route_seeds_rrt_so_the_plan_takes_the_short_way(seed: int) -> None:
     assert first.path is not None and first.path.xy[:, 1].max() < 2.5  # through the bottom gap
     again = plan(problem, cfg, np.random.default_rng(seed + 10), first)
     assert again.rrt.reused and not again.rrt.guided  # still clear: kept, no new route
+
+
+def test_the_centred_guide_keeps_to_the_middle_of_a_corridor() -> None:
+    checker = ClearanceChecker(build_clearance(_serpentine(), ClearanceConfig()), 0.4)
+    plain = guide_path(checker, START, GOAL, 0.1)
+    centred = guide_path(checker, START, GOAL, 0.1, prefer_m=0.6, weight=3.0)
+    assert plain is not None and centred is not None
+    least = [min(checker.segment_clearance(a, b) for a, b in zip(p[:-1], p[1:], strict=True))
+             for p in (plain, centred)]
+    # the 1.2 m corridor has 0.55 m at its middle (half a cell off): the plain route grazes the
+    # 0.4 m radius at every fold, the centred one keeps nearly all of the room
+    assert least[0] < 0.45 < 0.5 < least[1]

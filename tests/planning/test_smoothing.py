@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from stack.core.config import SmoothingConfig
-from stack.planning.clearance import ClearanceChecker
+from stack.core import OCCUPIED, OccupancyGrid
+from stack.core.config import ClearanceConfig, SmoothingConfig
+from stack.planning.clearance import ClearanceChecker, build_clearance
 from stack.planning.g2cbs import C4, bezier, bezier_curvature, corner_distance, corner_spirals, smooth
 from stack.planning.prune import prune
 from stack.planning.velocity import arc_length
@@ -24,6 +25,35 @@ def test_prune_shortcuts_and_keeps_clearance(l_checker: ClearanceChecker) -> Non
     assert 2 < len(pruned) < len(raw)
     assert arc_length(pruned)[-1] <= arc_length(raw)[-1]
     assert all(l_checker.segment_valid(a, b) for a, b in zip(pruned[:-1], pruned[1:], strict=True))
+
+
+def _least(checker: ClearanceChecker, poly: np.ndarray) -> float:
+    return min(checker.segment_clearance(a, b) for a, b in zip(poly[:-1], poly[1:], strict=True))
+
+
+def _dense(corners: list[list[float]], step_m: float = 0.25) -> np.ndarray:
+    out = [np.asarray(corners[0], dtype=float)]
+    for p, q in zip(corners[:-1], corners[1:], strict=True):
+        n = int(np.ceil(np.hypot(q[0] - p[0], q[1] - p[1]) / step_m))
+        out.extend(np.asarray(p) + (np.asarray(q) - np.asarray(p)) * k / n for k in range(1, n + 1))
+    return np.asarray(out)
+
+
+def test_clearance_aware_prune_keeps_the_room_the_raw_path_had() -> None:
+    data = np.zeros((100, 120), dtype=np.int8)  # 12 x 10 m room
+    data[:2, :] = data[-2:, :] = OCCUPIED
+    data[:, :2] = data[:, -2:] = OCCUPIED
+    data[:50, 50:60] = OCCUPIED  # a wall from the bottom up to y = 5 m at x = 5..6 m
+    checker = ClearanceChecker(build_clearance(OccupancyGrid(data, 0.1), ClearanceConfig()), 0.4)
+    raw = _dense([[2.0, 2.0], [2.0, 7.0], [9.0, 7.0], [9.0, 2.0]])  # 2 m above the wall's end
+    plain = prune(raw, checker)  # the paper's: shortcuts graze the wall's end at the 0.4 m radius
+    aware = prune(raw, checker, 0.6)
+    assert _least(checker, plain) < 0.5
+    assert _least(checker, aware) >= 0.6 - 1e-6
+    assert len(aware) < len(raw) and arc_length(aware)[-1] <= arc_length(raw)[-1]
+    # where the raw path itself came closer than prefer_m, shortcuts keep what it had
+    low = _dense([[2.0, 2.0], [2.0, 5.7], [9.0, 5.7], [9.0, 2.0]])
+    assert _least(checker, prune(low, checker, 1.0)) >= _least(checker, low) - 1e-6 > 0.6
 
 
 @pytest.mark.parametrize("turn_deg", [20.0, 60.0, 90.0, 135.0])
