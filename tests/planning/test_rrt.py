@@ -107,3 +107,31 @@ def test_a_still_valid_previous_path_is_reused(l_checker: ClearanceChecker) -> N
                   previous_path=old)
     assert r.status is RRTStatus.SOLVED and r.reused and r.iterations == 0
     assert np.allclose(r.path, [robot, [3.0, 2.0], [10.0, 2.0], [10.0, 8.5]])
+
+
+class _SlowChecker(ClearanceChecker):
+    """The same checker, 50 us slower per motion check: a loaded machine."""
+
+    def trace_xy(self, ax: float, ay: float, bx: float, by: float) -> bool:
+        import time
+
+        t = time.perf_counter()
+        while time.perf_counter() - t < 5e-5:
+            pass
+        return super().trace_xy(ax, ay, bx, by)
+
+
+def test_without_the_time_cap_the_search_does_not_depend_on_the_machine_speed(
+        l_checker: ClearanceChecker) -> None:
+    """Budget latency (PlannerConfig.iteration_capped): RRT stops on max_iterations alone, so a
+    slower machine finds the same path; with the 0.05 s cap it runs fewer iterations."""
+    slow = _SlowChecker(l_checker.field, l_checker.radius_m)
+    cfg = RRTConfig(max_iterations=3000, goal_bias=0.0, goal_tolerance_m=0.05)
+    fast_r = solve_rrt(l_checker, START, GOAL, cfg, np.random.default_rng(3), bounds=BOUNDS, time_capped=False)
+    slow_r = solve_rrt(slow, START, GOAL, cfg, np.random.default_rng(3), bounds=BOUNDS, time_capped=False)
+    assert fast_r.iterations == slow_r.iterations and fast_r.status is slow_r.status
+    assert (fast_r.path is None and slow_r.path is None) or np.array_equal(fast_r.path, slow_r.path)
+    capped = solve_rrt(slow, START, GOAL, RRTConfig(max_iterations=3000, max_time_s=0.005, goal_bias=0.0,
+                                                    goal_tolerance_m=0.05),
+                       np.random.default_rng(3), bounds=BOUNDS)
+    assert capped.iterations < fast_r.iterations
