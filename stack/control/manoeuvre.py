@@ -16,7 +16,9 @@ environments"): nodes are rear-axle poses (x, y, theta) binned on ``search_cell_
 ``margin_m`` (or the start's own clearance, when it starts closer) on the planning map's clearance
 field. Cost: length, x ``reverse_cost`` in reverse, plus ``switch_cost`` per change of direction
 and a penalty for arcs that end closer than ``comfort_m`` to an obstacle. The goal set is every
-pose on the path ahead whose footprint centre lies within ``align_offset_m`` of it, heading
+pose on the path ahead (from ``search_skip_m`` past the car on: the path's first metre is the lead-in
+along the car's own heading, planning/planner.py, and being aligned with it is no progress)
+whose footprint centre lies within ``align_offset_m`` of it, heading
 within ``align_heading_rad`` of its tangent, with at least ``goal_clearance_m`` at the centre:
 from there the DT starts on its own reference. The heuristic (distance to the path plus the
 heading error times the turning radius) is not admissible; the search is a weighted one and
@@ -69,14 +71,15 @@ def _primitives(config: RecoveryConfig, vehicle: VehicleConfig) -> _Primitives:
     return _Primitives(np.asarray(deltas), np.asarray(reverses), np.asarray(ends), np.asarray(bodies))
 
 
-def _path_ahead(path_xy: NDArray[np.float64], xy: NDArray[np.float64]
+def _path_ahead(path_xy: NDArray[np.float64], xy: NDArray[np.float64], skip_m: float
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(M, 2) path points from the one nearest ``xy`` on, up to PATH_AHEAD_M, and their tangent
-    headings (M,) [rad]."""
+    """(M, 2) path points from ``skip_m`` past the one nearest ``xy`` on, up to PATH_AHEAD_M,
+    and their tangent headings (M,) [rad]."""
     i = int(np.argmin(np.hypot(*(path_xy - xy).T)))
-    seg = np.hypot(*np.diff(path_xy[i:], axis=0).T)
-    n = int(np.searchsorted(np.cumsum(seg), PATH_AHEAD_M)) + 2
-    pts = path_xy[i:i + n]
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path_xy[i:], axis=0).T))])
+    k = min(int(np.searchsorted(along, skip_m)), max(len(along) - 2, 0))
+    n = int(np.searchsorted(along, skip_m + PATH_AHEAD_M)) + 1
+    pts = path_xy[i + k:i + n]
     if len(pts) < 2:
         pts = path_xy[-2:]
     d = np.diff(pts, axis=0)
@@ -93,7 +96,7 @@ def plan_manoeuvre(field: DistanceField, state: State, path_xy: NDArray[np.float
     off = vehicle.centre_offset_m
     radius = vehicle.wheelbase_m / math.tan(max(abs(vehicle.delta_max), 1e-3))
     centre0 = np.array([state.x + off * math.cos(state.theta), state.y + off * math.sin(state.theta)])
-    pts, tangent = _path_ahead(np.asarray(path_xy, dtype=np.float64), centre0)
+    pts, tangent = _path_ahead(np.asarray(path_xy, dtype=np.float64), centre0, config.search_skip_m)
 
     start_fp = footprint_points(vehicle, np.array([state.x]), np.array([state.y]), np.array([state.theta]))
     floor = min(config.margin_m, float(field.at(start_fp.reshape(-1, 2)).min())) - 1e-3

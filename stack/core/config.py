@@ -502,6 +502,9 @@ class TranscriptionConfig:
     window_cells: int = 64  # the clearance window is window_cells^2 samples of the distance field
     window_margin_m: float = 1.0  # the clearance window covers start and goal plus this margin
     check_midpoints: bool = True  # clearance also at each interval's RK4 half step
+    # "path": start from the smoothed path when the problem carries it (control/guess.py), else
+    # "shifted": the previous solution shifted in time
+    initial_guess: str = "path"
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
@@ -520,6 +523,9 @@ class TranscriptionConfig:
             raise ConfigError(f"TranscriptionConfig.knots must be >= 2, got {self.knots}")
         if self.solver not in ("ipopt", "fatrop"):
             raise ConfigError(f"TranscriptionConfig.solver must be 'ipopt' or 'fatrop', got {self.solver!r}")
+        if self.initial_guess not in ("path", "shifted"):
+            raise ConfigError("TranscriptionConfig.initial_guess must be 'path' or 'shifted', "
+                              f"got {self.initial_guess!r}")
         if self.window_cells < 8:
             raise ConfigError(f"TranscriptionConfig.window_cells must be >= 8, got {self.window_cells}")
         if not 0 < self.final_tolerance[3] < math.pi:
@@ -590,13 +596,14 @@ class RecoveryConfig:
     comfort_m: float = 0.2  # arcs whose footprint comes closer than this cost up to 2x [m]
     align_offset_m: float = 0.2  # goal: footprint centre this close to the path [m]
     align_heading_rad: float = 0.2  # goal: heading this close to the path's tangent [rad]
+    search_skip_m: float = 1.5  # goal: on the path from this far past the car on (beyond the lead-in) [m]
 
     def __post_init__(self) -> None:
         _positive(self, "stopped_speed_mps", "after_s", "distance_m", "min_arc_m", "speed_mps",
                   "heading_tolerance_rad", "max_arcs", "search_step_m", "search_cell_m",
                   "search_heading_bins", "search_expansions", "comfort_m", "align_offset_m",
                   "align_heading_rad")
-        _nonnegative(self, "switch_cost")
+        _nonnegative(self, "switch_cost", "search_skip_m")
         if self.reverse_cost < 1.0:
             raise ConfigError(f"RecoveryConfig.reverse_cost must be >= 1, got {self.reverse_cost}")
         _nonnegative(self, "margin_m", "max_attempts")
