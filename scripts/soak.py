@@ -2,22 +2,28 @@
 random e-stops; reports memory and descriptors over time, trials lost (must be 0) and e-stop
 latencies. A figure, not a test (docs/reliability.md):
 
-    python scripts/soak.py [--trials 500] [--pollers 4] [--estop-every-s 2.0] [--json FILE]
+    python scripts/soak.py [--trials 500] [--pollers 4] [--poll-hz 0] [--estop-every-s 2.0] [--json FILE]
 
 Starts its own ``prednav serve`` on a free loopback port with a temporary data dir (or uses
 ``--url`` and ``--token`` of a running one). Trials (``straight:1``, 0.5 s of sim time, as fast as
 possible) are kept ``--ahead`` deep in the queue; ``--pollers`` clients GET /api/status back to
-back; an e-stop thread engages the e-stop at random (exponential, mean ``--estop-every-s``) and
-clears it 0.1-0.3 s later. Every ``--sample-s`` it records the RSS and open descriptors of the
-server and of its worker. At the end every trial must be ``done`` exactly once: ``lost`` counts
-the ones that are not (or are ``interrupted``); the exit status is 1 when any is lost.
+back (or ``--poll-hz`` each), each from its own loopback address (127.0.0.2, ...: 20 clients, as 20
+machines would be, each under the server's per-client status limit; a 429 is counted, not
+retried sooner); an e-stop client in its own process (an operator's browser is not one of the
+pollers: in their process its timings would include waiting for their GIL) engages the e-stop at
+random (exponential, mean ``--estop-every-s``) and clears it 0.1-0.3 s later. Every
+``--sample-s`` it records the RSS and open descriptors of the server and of its worker. At the end
+every trial must be ``done`` exactly once: ``lost`` counts the ones that are not (or are
+``interrupted``); the exit status is 1 when any is lost.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
+import queue
 import random
 import signal
 import subprocess
@@ -35,6 +41,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # scripts/ is not a package
 from bench_server import free_port as _free_port  # noqa: E402
 from bench_server import wait as _wait  # noqa: E402
+
+from server.supervisor import NOT_DRIVING  # noqa: E402  (the e-stop answer's detail before the first tick)
 
 TOKEN = "soak-token-0123456789"
 TRIAL = {"world": "straight:1", "timeout_s": 0.5, "realtime": False, "name": "soak"}
@@ -60,11 +68,47 @@ def _pct(xs: list[float]) -> dict[str, float | int | None]:
             "max": round(float(a.max()), 2)}
 
 
+def _estopper(url: str, auth: dict[str, str], every_s: float, seed: int, box: Any) -> None:
+    """The e-stop client, in its own process: engage at random, clear 0.1-0.3 s later, until told
+    to stop through ``box`` (a queue), then put back what it measured."""
+    rng = random.Random(seed)
+    http_s: list[float] = []
+    ack_s: list[float] = []
+    kinds: Counter[str] = Counter()
+    errors: Counter[str] = Counter()
+
+    def stopped(wait_s: float) -> bool:
+        try:
+            box.get(timeout=wait_s)
+            return True
+        except queue.Empty:
+            return False
+
+    with httpx.Client(base_url=url, timeout=10) as c:
+        while not stopped(rng.expovariate(1.0 / every_s)):
+            t = time.perf_counter()
+            try:
+                r = c.post("/api/estop", headers=auth)
+                http_s.append(time.perf_counter() - t)
+                body = r.json()
+                kinds["not driving yet" if body.get("detail") == NOT_DRIVING else "acknowledged" if
+                      body.get("acknowledged") else "no trial running" if body.get("trial_id") is None else
+                      "not acknowledged"] += 1
+                if body.get("latency_ms") is not None and body.get("detail") != NOT_DRIVING:
+                    ack_s.append(body["latency_ms"] / 1e3)
+                time.sleep(rng.uniform(0.1, 0.3))
+                c.post("/api/estop/clear", headers=auth).raise_for_status()
+            except httpx.HTTPError as exc:
+                errors[f"estop: {type(exc).__name__}"] += 1
+    box.put({"http_s": http_s, "ack_s": ack_s, "kinds": dict(kinds), "errors": dict(errors)})
+
+
 class Soak:
     def __init__(self, url: str, token: str, server_pid: int | None, args: argparse.Namespace) -> None:
         self.url, self.auth, self.server_pid, self.args = url, {"Authorization": f"Bearer {token}"}, server_pid, args
         self.stop = threading.Event()
         self.status_s: list[float] = []
+        self.status_codes = Counter[int]()
         self.estop_http_s: list[float] = []
         self.estop_ack_s: list[float] = []
         self.estops = Counter[str]()
@@ -73,32 +117,21 @@ class Soak:
         self.t0 = time.monotonic()
         self.done = 0
 
-    def poller(self) -> None:
-        with httpx.Client(base_url=self.url, timeout=10) as c:
+    def poller(self, i: int) -> None:
+        period = 1.0 / self.args.poll_hz if self.args.poll_hz > 0 else 0.0
+        transport = httpx.HTTPTransport(local_address=f"127.0.0.{2 + i}")
+        with httpx.Client(base_url=self.url, timeout=10, transport=transport) as c:
             while not self.stop.is_set():
                 t = time.perf_counter()
                 try:
-                    c.get("/api/status").raise_for_status()
-                    self.status_s.append(time.perf_counter() - t)
+                    code = c.get("/api/status").status_code
+                    self.status_codes[code] += 1
+                    if code == 200:
+                        self.status_s.append(time.perf_counter() - t)
                 except httpx.HTTPError as exc:
                     self.errors[f"status: {type(exc).__name__}"] += 1
-
-    def estopper(self, rng: random.Random) -> None:
-        with httpx.Client(base_url=self.url, timeout=10) as c:
-            while not self.stop.wait(rng.expovariate(1.0 / self.args.estop_every_s)):
-                t = time.perf_counter()
-                try:
-                    r = c.post("/api/estop", headers=self.auth)
-                    self.estop_http_s.append(time.perf_counter() - t)
-                    body = r.json()
-                    self.estops["acknowledged" if body.get("acknowledged") else "no trial running" if
-                                body.get("trial_id") is None else "not acknowledged"] += 1
-                    if body.get("latency_ms") is not None:
-                        self.estop_ack_s.append(body["latency_ms"] / 1e3)
-                    time.sleep(rng.uniform(0.1, 0.3))
-                    c.post("/api/estop/clear", headers=self.auth).raise_for_status()
-                except httpx.HTTPError as exc:
-                    self.errors[f"estop: {type(exc).__name__}"] += 1
+                if period:
+                    self.stop.wait(max(0.0, period - (time.perf_counter() - t)))
 
     def sample(self, c: httpx.Client) -> None:
         try:
@@ -112,11 +145,14 @@ class Soak:
                              "worker_restarts": worker.get("restarts"), "worker_hangs": worker.get("hangs")})
 
     def run(self) -> dict[str, Any]:
-        rng = random.Random(self.args.seed)
-        threads = [threading.Thread(target=self.poller, daemon=True) for _ in range(self.args.pollers)]
-        threads.append(threading.Thread(target=self.estopper, args=(rng,), daemon=True))
+        threads = [threading.Thread(target=self.poller, args=(i,), daemon=True) for i in range(self.args.pollers)]
         for t in threads:
             t.start()
+        ctx = mp.get_context("spawn")
+        estops: Any = ctx.Queue()
+        estopper = ctx.Process(target=_estopper, args=(self.url, self.auth, self.args.estop_every_s,
+                                                       self.args.seed, estops), daemon=True)
+        estopper.start()
         submitted: list[int] = []
         pending: set[int] = set()
         last_sample = -1e9
@@ -145,6 +181,12 @@ class Soak:
             self.stop.set()
             for t in threads:
                 t.join(5)
+            estops.put(None)  # the e-stop client's stop signal; it answers with what it measured
+            got = estops.get(timeout=30)
+            estopper.join(5)
+            self.estop_http_s, self.estop_ack_s = got["http_s"], got["ack_s"]
+            self.estops.update(got["kinds"])
+            self.errors.update(got["errors"])
             c.post("/api/estop/clear", headers=self.auth)
             self.sample(c)
             outcomes: Counter[str] = Counter()
@@ -161,6 +203,7 @@ class Soak:
         return {"trials": self.args.trials, "submitted": len(submitted), "done": self.done, "lost": len(lost),
                 "lost_ids": lost[:20], "outcomes": dict(outcomes), "wall_s": round(wall, 1),
                 "trials_per_s": round(self.done / wall, 2), "pollers": self.args.pollers,
+                "poll_hz": self.args.poll_hz, "status_codes": {str(k): v for k, v in self.status_codes.items()},
                 "status_ms": _pct(self.status_s), "estop_http_ms": _pct(self.estop_http_s),
                 "estop_ack_ms": _pct(self.estop_ack_s), "estops": dict(self.estops), "errors": dict(self.errors),
                 "server_rss_mb": {"first": rss[0] if rss else None, "last": rss[-1] if rss else None,
@@ -174,7 +217,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--trials", type=int, default=500)
-    p.add_argument("--pollers", type=int, default=4, help="status clients polling back to back")
+    p.add_argument("--pollers", type=int, default=4, help="status clients (each from its own loopback address)")
+    p.add_argument("--poll-hz", type=float, default=0.0, help="each poller's rate (0: back to back)")
     p.add_argument("--estop-every-s", type=float, default=2.0, help="mean time between random e-stops [s]")
     p.add_argument("--ahead", type=int, default=3, help="trials kept queued ahead")
     p.add_argument("--sample-s", type=float, default=10.0, help="RSS/descriptor sampling period [s]")

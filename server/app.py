@@ -21,7 +21,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server import db, errors, storage
 from server.hub import Hub
-from server.limits import BodyLimit, WrongTokenLimiter
+from server.limits import BodyLimit, RateLimiter, StatusFastPath, WrongTokenLimiter
 from server.registry import available_models
 from server.routes import (
     console,
@@ -127,6 +127,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.add_middleware(CORSMiddleware, allow_origins=list(settings.cors_origins),
                            allow_methods=["GET", "POST", "PUT"], allow_headers=["Authorization", "Content-Type"])
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, timeout_s=settings.body_timeout_s)
+    rate = settings.status_rate_per_s
+    limiter = RateLimiter(rate, burst=max(1.0, 2 * rate)) if rate else None  # two seconds' worth
+    app.add_middleware(StatusFastPath, status_json=supervisor.status_json, limiter=limiter)  # outermost: cheapest
     app.state.auth_limiter = WrongTokenLimiter(settings.auth_free_failures, settings.auth_max_backoff_s)
 
     errors.install_handlers(app)  # every input error a 4xx JSON body, never an echo JSON cannot carry

@@ -71,6 +71,7 @@ class History:
                   mission=provenance.mission, world=provenance.world, v_max=spec.v_max,
                   prediction=spec.prediction, model=summary.get("model"), seed=spec.seed, pace=0.0,
                   config=spec_to_dict(spec), outcome=None if outcome is None else str(outcome), notes="",
+                  reason=None if summary.get("reason") is None else str(summary["reason"]),
                   message=str(summary.get("message") or ""),
                   metrics={k: v for k, v in summary.items() if k not in SUMMARY_DROP} if "replans" in summary
                   else None,

@@ -7,6 +7,11 @@ cannot hold a worker thread and a socket open by sending half a body.
 
 ``WrongTokenLimiter``: per-client exponential back-off on wrong bearer tokens (429).
 
+``StatusFastPath``, a pure ASGI middleware: ``GET /api/status`` answered from the supervisor's
+cached JSON before the rest of the app (routing, dependencies), with a per-client rate limit
+(``RateLimiter``; 429 with ``Retry-After`` beyond it), so that status pollers, runaway ones
+included, leave the event loop free for the control routes (the e-stop above all; docs/reliability.md).
+
 ``browser_may_connect``: the Origin and Host check of WebSocket upgrades (DNS rebinding, other
 web pages the operator has open).
 """
@@ -16,10 +21,11 @@ from __future__ import annotations
 import asyncio
 import ipaddress
 import json
+import math
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from urllib.parse import urlsplit
 
 from fastapi import HTTPException, status
@@ -114,6 +120,65 @@ class WrongTokenLimiter:
     def succeeded(self, client: str) -> None:
         with self._lock:
             self._clients.pop(client, None)
+
+
+class RateLimiter:
+    """A token bucket per client address: ``rate_per_s`` requests a second, bursts of ``burst``.
+
+    Only the event loop calls it (no lock). The table of addresses is bounded; the oldest go first."""
+
+    MAX_CLIENTS = 10_000
+
+    def __init__(self, rate_per_s: float, burst: float) -> None:
+        self.rate_per_s = rate_per_s
+        self.burst = burst
+        self._clients: OrderedDict[str, tuple[float, float]] = OrderedDict()  # address -> (tokens, at)
+
+    def take(self, client: str, now: float | None = None) -> float:
+        """0 when ``client`` may go ahead now (one token taken), else how long until it may [s]."""
+        now = time.monotonic() if now is None else now
+        tokens, at = self._clients.pop(client, (self.burst, now))
+        tokens = min(self.burst, tokens + (now - at) * self.rate_per_s)
+        wait = 0.0 if tokens >= 1.0 else (1.0 - tokens) / self.rate_per_s
+        self._clients[client] = (tokens - 1.0 if wait == 0.0 else tokens, now)
+        while len(self._clients) > self.MAX_CLIENTS:
+            self._clients.popitem(last=False)
+        return wait
+
+
+class StatusFastPath:
+    """``GET /api/status`` from ``status_json()`` (cached bytes) at the door, rate-limited per client.
+
+    The route in server/routes/status.py stays for the OpenAPI document (and answers the same
+    bytes if this middleware is not installed); under load this path costs a fraction of a
+    request through the router. A client over ``limiter``'s rate gets 429 + ``Retry-After``."""
+
+    PATH = "/api/status"
+
+    def __init__(self, app: ASGIApp, status_json: Callable[[], bytes], limiter: RateLimiter | None) -> None:
+        self.app = app
+        self.status_json = status_json
+        self.limiter = limiter
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["path"] != self.PATH or scope["method"] != "GET":
+            await self.app(scope, receive, send)
+            return
+        client, limiter = scope.get("client"), self.limiter
+        if limiter is not None and (wait := limiter.take(client[0] if client else "unknown")) > 0.0:
+            retry = max(1, math.ceil(wait))
+            body = json.dumps({"detail": f"more than {limiter.rate_per_s:g} status requests a second from this "
+                               f"client: retry in {retry} s (or follow /api/stream)"}).encode()
+            await _send_json(send, 429, body, [(b"retry-after", str(retry).encode())])
+            return
+        await _send_json(send, 200, self.status_json(), [])
+
+
+async def _send_json(send: Send, code: int, body: bytes, extra: list[tuple[bytes, bytes]]) -> None:
+    await send({"type": "http.response.start", "status": code,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *extra]})
+    await send({"type": "http.response.body", "body": body})
 
 
 LOOPBACK_NAMES = frozenset({"localhost", "localhost.localdomain"})

@@ -11,7 +11,8 @@ string, so a misspelt message is a type error, not a command that silently does 
     │   ├── SetVMax(trial_id, value, seq)
     │   ├── SetGoal(trial_id, xy, seq)
     │   └── End(trial_id, seq)          a hardware trial ends for the operator to judge
-    ├── Estop(seq)      ─► EstopAck at the 50 Hz tick that brakes (at once, braking False, with no trial)
+    ├── Estop(seq)      ─► EstopAck at the 50 Hz tick that brakes (at once, braking False, with no trial);
+    │                      the server's e-stop does not queue here: it goes through server.safety_channel
     ├── Clear(seq)      ─► Ack(applied: a trial was running)
     └── Stop()          the worker aborts its trial and exits; no reply
     anything else (an unknown type, a request that fails to apply)  ─► ErrorReply(seq, error)
@@ -20,7 +21,8 @@ string, so a misspelt message is a type error, not a command that silently does 
     ├── Reply
     │   ├── Ack(seqs, trial_id, wall, applied)
     │   ├── EstopAck(seqs, trial_id, wall, braking, t_s, speed_mps)  one ack answers every e-stop
-    │   │                                                            that the same brake tick read
+    │   │                                    that the same brake tick read (seqs empty: one through the
+    │   │                                    safety channel, sent on for the stream)
     │   └── ErrorReply(seqs, wall, error)
     └── Event
         ├── Ready(pid)                     the worker imported the runtime and takes requests

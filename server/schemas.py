@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from server.tables import ExperimentState, TrialSource, TrialState
-from stack.runtime.outcome import Outcome
+from stack.runtime.outcome import FailureReason, Outcome
 
 # Numbers of requests are strict (issue 22, item 6): a float field takes a JSON number (an integer
 # too) and nothing else, no true/"3"; NaN, Infinity and 1e309 (inf once parsed) are refused.
@@ -187,6 +187,9 @@ class TrialMetrics(BaseModel):
     replans: int = Field(description="replanning cycles (5 Hz of loop time)")
     plan_failures: int = Field(description="replanning cycles without a usable plan")
     recoveries: int = Field(0, description="backing-up manoeuvres out of a dead stop")
+    dt_solves: int = Field(0, description="direct-transcription solver calls (a failed first solve adds a retry)")
+    dt_failures: int = Field(0, description="of those, the ones that did not succeed")
+    dt_failure_rate: float = Field(0.0, description="dt_failures / dt_solves (0 without any)")
     unknown_share: float = Field(description="share of planned DT knots in unknown space of the observed map")
     predicted_share: float = Field(description="share of planned DT knots in predicted (not observed) space")
     realtime_factor: float | None = Field(None, description="simulated seconds per wall-clock second (None: not "
@@ -264,6 +267,8 @@ class TrialPublic(BaseModel):
     realtime: bool = Field(description="paced to real time (else as fast as the CPU allows)")
     outcome: Outcome | None = Field(description="the operator's outcome when recorded, else the automatic one")
     automatic_outcome: Outcome | None = Field(description="what the runtime reported")
+    reason: FailureReason | None = Field(None, description="why it did not succeed, machine-readable (GET "
+                                         "/api/vocabulary: failure_reasons); None when it did, or before it ended")
     operator_outcome: Outcome | None = Field(description="what an operator recorded (PUT .../outcome)")
     notes: str = Field(description="the operator's notes")
     message: str = Field(description="why it ended as it did (e.g. what collided, an error's traceback)")
@@ -318,7 +323,8 @@ class EstopPublic(BaseModel):
     speed_mps: float | None = Field(None, description="the car's speed at the ack [m/s]")
     latency_ms: float | None = Field(None, description="request forwarded -> brake commanded, wall clock [ms]")
     persisted: bool = Field(True, description="the latch is stored durably (a restart comes up the same)")
-    detail: str | None = Field(None, description="why the brake was not acknowledged, when it was not")
+    detail: str | None = Field(None, description="why the brake was not acknowledged, when it was not; or that "
+                               "the trial had not started driving (acknowledged at once: its first tick brakes)")
 
 
 class VMaxUpdate(Strict):

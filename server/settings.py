@@ -56,6 +56,10 @@ class Settings:
     body_timeout_s: float = 10.0  # a request body not complete this long after its headers gets 408
     auth_free_failures: int = 5  # wrong tokens in a row a client may send before it is made to wait
     auth_max_backoff_s: float = 30.0  # the longest wait (doubling from 1 s) after wrong tokens [s]
+    # GET /api/status per client address (token bucket, bursts of two seconds' worth): beyond it 429 with
+    # Retry-After, so a runaway poller cannot starve the control routes (docs/reliability.md). The
+    # console polls every 2 s and follows /api/stream. 0: no limit. PREDNAV_STATUS_RATE_PER_S
+    status_rate_per_s: float = 20.0
     # The real car (vehicle "vesc"): set either to enable it (server/hardware.py). The file is a
     # racecar.toml (stack/vehicle/vesc; it also says where the mapper bridge listens); the port
     # overrides its [vesc].port. Neither set: vesc trials answer 422.
@@ -90,6 +94,9 @@ class Settings:
             raise ConfigError(f"Settings.body_timeout_s must be in [0.5, 300] s, got {self.body_timeout_s}")
         if self.auth_free_failures < 1 or not 1 <= self.auth_max_backoff_s <= 3600:
             raise ConfigError("Settings.auth_free_failures must be >= 1 and auth_max_backoff_s in [1, 3600] s")
+        if not 0 <= self.status_rate_per_s <= 100_000:
+            raise ConfigError("Settings.status_rate_per_s (PREDNAV_STATUS_RATE_PER_S) must be in [0, 100000] "
+                              f"requests/s (0: no limit), got {self.status_rate_per_s}")
 
     @classmethod
     def from_env(cls, environ: Mapping[str, str] | None = None, **overrides: object) -> Settings:
@@ -100,7 +107,8 @@ class Settings:
                   "PORT": ("port", int), "VISER_PORT": ("viser_port", int),
                   "MISSIONS_DIR": ("missions_dir", Path), "V_MAX_CEILING": ("v_max_ceiling", float),
                   "HARDWARE_CONFIG": ("hardware_config", Path), "VESC_PORT": ("vesc_port", str),
-                  "WORKER_HANG_TIMEOUT_S": ("worker_hang_timeout_s", float), "VISER_HOST": ("viser_host", str)}
+                  "WORKER_HANG_TIMEOUT_S": ("worker_hang_timeout_s", float), "VISER_HOST": ("viser_host", str),
+                  "STATUS_RATE_PER_S": ("status_rate_per_s", float)}
         for key, value in env.items():
             if not key.startswith(ENV_PREFIX):
                 continue

@@ -31,6 +31,7 @@ and a request whose wait times out takes its future with it, so a late reply fin
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import errno
 import itertools
@@ -54,7 +55,6 @@ from server.messages import (
     Acked,
     Clear,
     ErrorReply,
-    Estop,
     EstopAck,
     Failed,
     Finished,
@@ -71,10 +71,11 @@ from server.messages import (
     View,
     ViewEvent,
 )
+from server.safety_channel import SafetyChannel
 from server.settings import Settings
 from server.storage import Reserve, StorageError, describe, is_disk_full
 from server.tables import Experiment, ExperimentState, SafetyState, Trial, TrialState, utcnow
-from stack.runtime.outcome import Outcome
+from stack.runtime.outcome import FailureReason, Outcome
 
 log = logging.getLogger(__name__)
 
@@ -84,6 +85,8 @@ MAX_RESTART_DELAY_S = 30.0
 SUMMARY_DROP = ("message", "log_path")  # kept in their own columns
 MIN_FREE_BYTES = 1 << 20  # storage is healthy again only with this much free (besides the reserve)
 HEARTBEATS_PER_TIMEOUT = 8  # the worker's heartbeat period is the hang timeout over this
+ESTOP_ACK_POLL_S = 0.001  # how often an e-stop answer looks for the brake tick's acknowledgement
+NOT_DRIVING = "the trial had not started driving (its loop has not ticked): its first tick brakes"
 SHUTDOWN_MESSAGE = "the server shut down while this trial ran; it was stopped and its log up to then is kept"
 
 
@@ -110,6 +113,7 @@ class Result:
     message: str
     metrics: dict[str, Any] | None
     model: str | None
+    reason: str | None = None  # stack.runtime.outcome.FailureReason's value
 
 
 class PendingReplies:
@@ -195,6 +199,7 @@ class Supervisor:
         self._version = 0  # bumped on every change of what status() shows
         self._status_cache: tuple[int, bytes] = (-1, b"")
         self._estop, self._latch_stored = self._read_latch()
+        self._channel = self._new_channel()  # the latch as the worker's tick reads it (server.safety_channel)
         if self._estop:
             log.warning("the e-stop was engaged when the server last stopped: it stays engaged (queued "
                         "trials are held) until an operator clears it")
@@ -229,15 +234,24 @@ class Supervisor:
         if self._thread is not None:
             self._thread.join(1.0)
 
+    def _new_channel(self) -> SafetyChannel:
+        channel = SafetyChannel(self._ctx)
+        if self._estop:
+            channel.engage()
+        return channel
+
     def _spawn(self) -> None:
         from server.worker import worker_main
 
+        with self._latch_lock:  # a fresh worker starts from the latch as it is now
+            self._channel = self._new_channel()
         self._commands, self._events = self._ctx.Queue(), self._ctx.Queue()
         self._ready = self._armed = False
         heartbeat_s = self.settings.worker_hang_timeout_s / HEARTBEATS_PER_TIMEOUT
         self._proc = self._ctx.Process(target=worker_main, args=(self._commands, self._events,
                                                                  logging.getLogger().getEffectiveLevel()),
-                                       kwargs={"home": self.settings.home, "heartbeat_s": heartbeat_s},
+                                       kwargs={"home": self.settings.home, "heartbeat_s": heartbeat_s,
+                                               "channel": self._channel},
                                        name="prednav-worker", daemon=True)
         self._proc.start()
         self.worker_pid = self._proc.pid
@@ -365,20 +379,19 @@ class Supervisor:
     def latest_maps(self) -> dict[str, Any] | None:
         return self._maps
 
-    def estop(self) -> dict[str, Any]:
+    async def estop(self) -> dict[str, Any]:
         """Latch the e-stop; with a trial running, wait (bounded) until its loop commands the brake.
 
-        The brake request goes to the worker first, the latch is stored while the worker brakes."""
-        cur, pending, sent = None, None, time.time()
+        Runs on the event loop, ahead of whatever else is queued there (docs/reliability.md): the
+        latch goes into the worker's shared memory first (its next tracking tick reads it), then
+        it is stored (fsync, a few ms, deliberately not in a thread), then the answer waits for the
+        tick's acknowledgement in that same memory, with no thread or pipe in between."""
+        sent = time.time()
         with self._latch_lock:
             self._estop = True
+            generation = self._channel.engage()
             self._changed()
             cur = self._current
-            if cur is not None and self.unavailable() is None:
-                seq, fut = self.replies.open()
-                sent = time.time()
-                self._commands.put(Estop(seq=seq))
-                pending = (seq, fut)
             persisted = self._persist_latch()
         self.hub.publish({"type": "estop", "engaged": True})
         base: dict[str, Any] = {"engaged": True, "persisted": persisted, "acknowledged": False, "braking": False}
@@ -387,22 +400,22 @@ class Supervisor:
                               "before it is stored would come up unlatched")
         if cur is None:
             return {**base, "trial_id": None}
-        if pending is None:
-            return {**base, "trial_id": cur.trial_id, "detail": self.unavailable()}
-        seq, fut = pending
-        try:
-            ack = fut.result(max(0.0, self.settings.estop_ack_timeout_s - (time.time() - sent)))
-        except (TimeoutError, CancelledError):
-            ack = None
-        finally:
-            self.replies.close(seq)
-        if not isinstance(ack, EstopAck):  # None (no answer in time, or the worker died) or an ErrorReply
-            why = self.unavailable() or (f"no brake acknowledgement within {self.settings.estop_ack_timeout_s:g} s "
-                                         "(the trial may still be setting up)")
-            log.warning("e-stop not acknowledged: %s; it stays latched", why)
-            return {**base, "trial_id": cur.trial_id, "detail": why}
-        return {**base, "trial_id": ack.trial_id, "acknowledged": True, "braking": ack.braking,
-                "t_s": ack.t_s, "speed_mps": ack.speed_mps, "latency_ms": round((ack.wall - sent) * 1e3, 3)}
+        if (why := self.unavailable()) is not None or self._proc is None:
+            return {**base, "trial_id": cur.trial_id, "detail": why or "no worker"}
+        loop_trial, ticked = self._channel.loop_state()
+        if loop_trial != cur.trial_id or not ticked:  # at rest: nothing was commanded yet, the first tick brakes
+            return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True, "speed_mps": 0.0,
+                    "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": NOT_DRIVING}
+        deadline = sent + self.settings.estop_ack_timeout_s
+        while (ack := self._channel.ack(generation)) is None:
+            if time.time() >= deadline or self.unavailable() is not None:
+                why = self.unavailable() or (f"no brake acknowledgement within {self.settings.estop_ack_timeout_s:g} "
+                                             "s; it stays latched and the next tick brakes")
+                log.warning("e-stop not acknowledged: %s", why)
+                return {**base, "trial_id": cur.trial_id, "detail": why}
+            await asyncio.sleep(ESTOP_ACK_POLL_S)
+        return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True, "t_s": ack.t_s,
+                "speed_mps": ack.speed_mps, "latency_ms": round((ack.wall - sent) * 1e3, 3)}
 
     def clear_estop(self) -> None:
         """Release the latch, stored first: a clear that cannot be stored is refused (StorageError),
@@ -416,6 +429,7 @@ class Supervisor:
                     raise StorageError(f"the e-stop clear could not be stored ({describe(exc)}); the e-stop "
                                        "stays engaged: free space in the data dir and clear again") from exc
             self._estop = False
+            self._channel.release()
             self._changed()
         if self._current is not None and self.unavailable() is None:
             self.request(Clear(), 1.0)
@@ -515,12 +529,15 @@ class Supervisor:
                 message = str(s.get("message") or "")
                 if self._draining and outcome == Outcome.ABORTED.value:  # stopped by the shutdown, not by anyone
                     outcome, message = Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE
+                reason = s.get("reason")
                 self._finish(Result(trial_id, None if outcome is None else str(outcome), message,
-                                    {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model")))
+                                    {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model"),
+                                    None if reason is None else str(reason)))
             case Failed(trial_id=trial_id, message=message):
                 if is_disk_full(Exception(message)):  # the trial's log could not be written: hold the queue
                     self._storage_fault(Exception(message), f"trial {trial_id} failed on storage")
-                self._finish(Result(trial_id, Outcome.ERROR.value, message, None, None))
+                self._finish(Result(trial_id, Outcome.ERROR.value, message, None, None,
+                                    FailureReason.STAGE_ERROR.value))
             case _:
                 log.error("unknown message from the worker, dropped: %r", msg)
 
@@ -599,7 +616,7 @@ class Supervisor:
                 t = s.get(Trial, r.trial_id)
                 if t is not None and t.state != TrialState.DONE.value:
                     t.state, t.outcome, t.message, t.finished_at = TrialState.DONE.value, r.outcome, r.message, utcnow()
-                    t.metrics, t.model = r.metrics, r.model
+                    t.metrics, t.model, t.reason = r.metrics, r.model, r.reason
                     if t.experiment_id is not None:
                         _close_experiment_if_done(s, t.experiment_id)
             return True

@@ -85,6 +85,7 @@ class Trial(Base):
     pace: Mapped[float] = mapped_column(Float, default=0.0)  # 1.0 real time, 0 as fast as possible
     config: Mapped[dict[str, Any]]  # the TrialSpec as a mapping
     outcome: Mapped[str | None] = mapped_column(String(32))  # automatic (the runtime's)
+    reason: Mapped[str | None] = mapped_column(String(32))  # why it did not succeed (FailureReason); None if it did
     operator_outcome: Mapped[str | None] = mapped_column(String(32))
     notes: Mapped[str] = mapped_column(Text, default="")
     message: Mapped[str] = mapped_column(Text, default="")  # e.g. an error's traceback

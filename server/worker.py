@@ -15,8 +15,10 @@ ignores SIGINT and SIGTERM: a Ctrl-C or a group SIGTERM reaches the server, whic
 and stops the worker with ``Stop`` so that its trial is recorded, not lost.
 
 The main thread runs one trial at a time; a command thread applies requests to the trial's
-``Controls`` at once. An e-stop is acknowledged when the loop's 50 Hz tracking tick reads it
-(that tick commands the brake), so the ack time is when the brake took effect. The worker exits
+``Controls`` at once. The server's e-stop latch does not come as a request: the tracking tick
+reads it from shared memory (``server.safety_channel``), so no thread here has to wake for it; it
+is acknowledged there, and as an ``EstopAck`` event, by the 50 Hz tick that first reads it (that
+tick commands the brake), so the ack time is when the brake took effect. The worker exits
 when the server process dies (a kill -9 leaves no orphan running trials).
 """
 
@@ -56,6 +58,7 @@ from server.messages import (
     Status,
     Stop,
 )
+from server.safety_channel import SafetyChannel
 from stack.runtime.loop import Controls, LiveStatus
 
 log = logging.getLogger(__name__)
@@ -67,20 +70,31 @@ HEARTBEAT_S = 0.05  # default period of the heartbeat (the supervisor passes its
 
 
 class WorkerControls(Controls):
-    """Controls whose e-stop reports the first tracking tick that reads it (and so brakes)."""
+    """Controls whose e-stop reports the first tracking tick that reads it (and so brakes).
 
-    def __init__(self, on_brake: Callable[[], None]) -> None:
+    With a ``SafetyChannel`` the latch is read from the server's shared memory at every read (the
+    tick's), so an e-stop reaches the loop without a message, and the first tick that reads an
+    engagement acknowledges it there; the local flag (``Start.estop``, an ``Estop`` request) still
+    brakes on its own."""
+
+    def __init__(self, on_brake: Callable[[], None], channel: SafetyChannel | None = None,
+                 where: Callable[[], tuple[float, float]] = lambda: (0.0, 0.0)) -> None:
         self._on_brake = on_brake
+        self._channel = channel
+        self._where = where  # (trial time [s], speed [m/s]) for the acknowledgement
         self._estop = False
         self._unacked = False
         super().__init__()
 
     @property
     def estop(self) -> bool:
-        if self._estop and self._unacked:  # read by the tracking tick, which now commands the brake
+        shared, first = False, None
+        if self._channel is not None:
+            shared, first = self._channel.read_at_tick(*self._where())
+        if (self._estop and self._unacked) or first is not None:  # this tick now commands the brake
             self._unacked = False
             self._on_brake()
-        return self._estop
+        return self._estop or shared
 
     @estop.setter
     def estop(self, value: bool) -> None:
@@ -95,15 +109,16 @@ def _r(x: float, nd: int = 3) -> float:
 class _Trial:
     """The running trial as the worker sees it: its controls and what its observer last saw."""
 
-    def __init__(self, trial_id: int, events: Outbox, view: Callable[[LiveStatus], None] | None = None) -> None:
+    def __init__(self, trial_id: int, events: Outbox, view: Callable[[LiveStatus], None] | None = None,
+                 channel: SafetyChannel | None = None) -> None:
         self.id = trial_id
         self.events = events
         self.view = view  # the 3D view's feed (server.view_feed.ViewFeed), when the server has a view
         self.pending_estop: list[int] = []  # Estop request seqs waiting for the brake tick
         self.lock = threading.Lock()
-        self.controls = WorkerControls(self._braked)
         self.last_t_s = 0.0
         self.last_speed = 0.0
+        self.controls = WorkerControls(self._braked, channel, lambda: (self.last_t_s, self.last_speed))
         self._last_wall: float | None = None
         self._last_sim = 0.0
         self._replan_hz = 0.0
@@ -160,8 +175,9 @@ class _Trial:
 class _State:
     """What the command thread and the main thread share: the trial that requests refer to."""
 
-    def __init__(self) -> None:
+    def __init__(self, channel: SafetyChannel | None = None) -> None:
         self.trial: _Trial | None = None
+        self.channel = channel  # the server's e-stop latch (server.safety_channel), when it gave one
 
 
 Jobs = queue.Queue[tuple[_Trial, Start] | None]  # None: stop
@@ -183,8 +199,10 @@ def apply_request(msg: object, events: Outbox, jobs: Jobs, state: _State) -> Rep
                 from server.view_feed import ViewFeed
 
                 view = ViewFeed(msg.trial_id, events, msg.log_path)
-            trial = _Trial(msg.trial_id, events, view)
+            trial = _Trial(msg.trial_id, events, view, state.channel)
             trial.controls.estop = msg.estop
+            if state.channel is not None:
+                state.channel.begin_trial(msg.trial_id)
             state.trial = trial
             jobs.put((trial, msg))
             return None
@@ -256,9 +274,10 @@ def _heartbeat_thread(events: Outbox, period_s: float) -> None:
 
 
 def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, home: Path,
-                heartbeat_s: float = HEARTBEAT_S) -> None:
+                heartbeat_s: float = HEARTBEAT_S, channel: SafetyChannel | None = None) -> None:
     """Entry point of the worker process (spawned by the supervisor); ``home`` is the server's data
-    dir (Settings.home), whose models the trials' learned prediction modes name."""
+    dir (Settings.home), whose models the trials' learned prediction modes name; ``channel`` the
+    server's e-stop latch in shared memory."""
     logging.basicConfig(level=log_level, format="%(levelname)s worker %(name)s: %(message)s")
     for sig in (signal.SIGINT, signal.SIGTERM):  # the server stops the worker (Stop), after draining
         signal.signal(sig, signal.SIG_IGN)
@@ -266,7 +285,7 @@ def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, ho
     from stack.runtime.trial import run_trial  # the heavy import happens before Ready
 
     jobs: Jobs = queue.Queue()
-    state = _State()
+    state = _State(channel)
     threading.Thread(target=_command_thread, args=(commands, events, jobs, state), daemon=True,
                      name="worker-commands").start()
     events.put(Ready(os.getpid()))

@@ -30,12 +30,14 @@ NOT_STORED: dict[int | str, dict[str, Any]] = {
 
 @router.post("/estop", dependencies=[RequireToken], operation_id="engageEstop", summary="Engage the e-stop",
              responses=AUTH_RESPONSES)
-def estop(supervisor: SupervisorDep) -> EstopPublic:
+async def estop(supervisor: SupervisorDep) -> EstopPublic:
     """Engage the e-stop: the running trial brakes at its next 50 Hz tick (the answer comes when it
-    has, or after a bounded wait) and nothing new starts until it is cleared. The latch is stored
-    durably (``persisted``): a restart, even after a crash, comes up engaged. ``detail`` says why
-    the brake was not acknowledged (no trial, a hung or restarting worker, no answer in time)."""
-    return EstopPublic.model_validate(supervisor.estop())
+    has, or after a bounded wait; at once when the trial has not started driving) and nothing new
+    starts until it is cleared. The latch is stored durably (``persisted``): a restart, even after
+    a crash, comes up engaged. ``detail`` says why the brake was not acknowledged (no trial, a hung
+    or restarting worker, no answer in time). Served on the event loop, never in the thread pool,
+    and never rate-limited (docs/reliability.md)."""
+    return EstopPublic.model_validate(await supervisor.estop())
 
 
 @router.post("/estop/clear", dependencies=[RequireToken], operation_id="clearEstop",

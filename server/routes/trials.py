@@ -41,7 +41,7 @@ from server.specs import check_runnable, load_named_mission, parse_world, spec_t
 from server.tables import Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
 from stack.runtime.missions import TrialSpec
-from stack.runtime.outcome import Outcome
+from stack.runtime.outcome import FailureReason, Outcome
 from stack.runtime.provenance import code_version, flat_overrides
 
 router = APIRouter(tags=["trials"])
@@ -53,11 +53,20 @@ TrialSort = Literal["id", "-id", "created_at", "-created_at", "v_max", "-v_max",
                     "prediction", "-prediction", "world", "-world"]
 
 
+def _reason(stored: str | None) -> FailureReason | None:
+    """The stored reason, None for a name this version does not know (a row from another version)."""
+    try:
+        return None if stored is None else FailureReason(stored)
+    except ValueError:
+        return None
+
+
 def trial_public(t: Trial) -> TrialPublic:
     return TrialPublic(
         id=t.id, state=t.state, name=t.name, vehicle=t.vehicle, mission=t.mission, world=t.world, v_max=t.v_max,
         prediction=t.prediction, model=t.model, seed=t.seed, realtime=t.pace > 0, outcome=t.effective_outcome,
-        automatic_outcome=t.outcome, operator_outcome=t.operator_outcome, notes=t.notes, message=t.message,
+        automatic_outcome=t.outcome, reason=_reason(t.reason), operator_outcome=t.operator_outcome, notes=t.notes,
+        message=t.message,
         metrics=TrialMetrics.model_validate(t.metrics) if t.metrics else None,
         has_log=bool(t.log_path and FilePath(t.log_path).is_file()),
         experiment_id=t.experiment_id, cell=t.cell, trial_index=t.trial_index,
@@ -199,8 +208,8 @@ def list_trials(
 
 
 CSV_COLUMNS = ["id", "created_at", "finished_at", "state", "source", "vehicle", "name", "mission", "world", "seed",
-               "v_max", "prediction", "model", "outcome", "automatic_outcome", "operator_outcome", "experiment_id",
-               "cell", "trial_index", "code_version", "overrides", *METRIC_FIELDS, "notes", "message"]
+               "v_max", "prediction", "model", "outcome", "automatic_outcome", "reason", "operator_outcome",
+               "experiment_id", "cell", "trial_index", "code_version", "overrides", *METRIC_FIELDS, "notes", "message"]
 CSV_MAX_ROWS = 100_000
 
 

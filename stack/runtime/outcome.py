@@ -71,11 +71,19 @@ class TrialMetrics:
     max_tracking_error_m: float
     stage_latency: dict[str, StageLatency] = field(default_factory=dict)
     recoveries: int = 0  # backing-up manoeuvres out of a dead stop (RecoveryConfig)
+    dt_solves: int = 0  # direct-transcription solver calls (a failed first solve adds a retry)
+    dt_failures: int = 0  # of those, the ones that did not succeed (each braked or was retried)
 
     @property
     def realtime_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.duration_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    @property
+    def dt_failure_rate(self) -> float:
+        """Failed DT solves / DT solves (0 without any): the solver's own reliability, which
+        ``plan_failures`` hides when the retry rescues a cycle."""
+        return self.dt_failures / self.dt_solves if self.dt_solves else 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,6 +111,9 @@ class TrialResult:
             "replans": m.replans,
             "plan_failures": m.plan_failures,
             "recoveries": m.recoveries,
+            "dt_solves": m.dt_solves,
+            "dt_failures": m.dt_failures,
+            "dt_failure_rate": round(m.dt_failure_rate, 4),
             "unknown_share": round(m.unknown_share, 4),
             "predicted_share": round(m.predicted_share, 4),
             "realtime_factor": round(m.realtime_factor, 2),

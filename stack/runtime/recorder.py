@@ -73,6 +73,7 @@ class TrialRecorder:
         self._post = post
         self.latest: CycleResult | None = None  # the latest replan
         self.replans = self.plan_failures = 0
+        self.dt_solves = self.dt_failures = 0
         self._knots = self._knots_unknown = self._knots_predicted = 0
         self._dist = self._speed_sum = self._max_speed = 0.0
         self._samples = 0
@@ -120,6 +121,8 @@ class TrialRecorder:
         self.replans += 1
         if not result.ok:
             self.plan_failures += 1
+        self.dt_solves += result.dt_solves
+        self.dt_failures += result.dt_failures
         for name, sec in result.stage_s.items():
             self.latency.record(name, sec)
         if result.trajectory is not None and observed is not None:
@@ -190,6 +193,8 @@ class TrialRecorder:
             max_tracking_error_m=self._track_err_max,
             stage_latency=self.latency.summary(),
             recoveries=recoveries,
+            dt_solves=self.dt_solves,
+            dt_failures=self.dt_failures,
         )
 
     # ------------------------------------------------------------------ live status

@@ -107,3 +107,18 @@ def test_a_wrong_token_is_reported_and_nothing_changes(page: Any, server: Server
     page.click("#start-btn")
     page.locator("#banner").filter(has_text="failed (401): wrong bearer token").wait_for()
     assert server.api.get("/api/status", headers=AUTH).json()["queue_length"] == 0
+
+
+def test_history_shows_why_a_trial_failed_and_counts_failures_by_reason(page: Any, server: Server) -> None:
+    t = server.wait_done(server.trial(world="straight:1", realtime=False, timeout_s=0.5)["id"])
+    assert t["reason"], t  # a timeout far from the goal: slow_timeout or stuck_timeout
+    page.goto(f"{server.url}/#/history")
+    row = page.locator(f"#trials-table tr[data-id='{t['id']}']")
+    row.wait_for()
+    assert row.locator("td.reason").inner_text() == t["reason"]
+    assert row.locator("td.reason").get_attribute("title")  # the vocabulary's description
+    listed = server.api.get("/api/trials", params={"limit": 25, "sort": "-id"}).json()["items"]
+    expected = sum(1 for x in listed if x["reason"] == t["reason"])
+    count = page.locator(f"#reason-counts .reason-count[data-reason='{t['reason']}']")
+    count.wait_for()
+    assert count.get_attribute("data-n") == str(expected) and count.inner_text() == f"{t['reason']} {expected}"

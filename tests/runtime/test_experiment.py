@@ -3,6 +3,8 @@
 import csv
 from pathlib import Path
 
+import pytest
+
 from stack.runtime.batch.experiment import run_experiment
 from stack.runtime.missions import parse_experiment
 
@@ -55,3 +57,25 @@ def test_speed_sweep_plot_only_for_sweeps(tmp_path: Path) -> None:
     assert (tmp_path / "s.png").stat().st_size > 1000
     assert not plot_speed_sweep(tmp_path / "t.png", SPEC, sweep[:2])  # two speeds: not a sweep
     assert not (tmp_path / "t.png").exists()
+
+
+def test_summary_reports_the_dt_failure_rate_of_successful_trials() -> None:
+    from stack.runtime.batch.experiment import DT_FAILURE_LIMIT, summarise
+
+    rows = [{"cell": 0, "outcome": "success", "time_to_goal_s": 5.0, "dt_failure_rate": 0.0},
+            {"cell": 0, "outcome": "success", "time_to_goal_s": 5.0, "dt_failure_rate": 0.2},
+            {"cell": 0, "outcome": "collision", "dt_failure_rate": 0.9},  # a failure: not counted
+            {"cell": 1, "outcome": "collision", "dt_failure_rate": 0.1}]
+    none, oracle = summarise(SPEC, rows)
+    assert none.mean_dt_failure_rate == 0.1
+    assert none.dt_failure_over_limit == 0.5 and 0.0 < DT_FAILURE_LIMIT < 0.2
+    assert oracle.mean_dt_failure_rate is None and oracle.dt_failure_over_limit is None  # no successes
+
+
+def test_trials_csv_holds_the_dt_solve_counts(tmp_path: Path) -> None:
+    run_experiment(SPEC, tmp_path / "a", workers=1, keep_logs=False)
+    for r in _rows(tmp_path / "a"):
+        solves, failures = int(r["dt_solves"]), int(r["dt_failures"])
+        assert solves > 0 and 0 <= failures <= solves
+        assert float(r["dt_failure_rate"]) == pytest.approx(failures / solves, abs=1e-4)
+    assert "DT failure rate" in (tmp_path / "a" / "summary.md").read_text()

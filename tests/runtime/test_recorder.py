@@ -109,3 +109,16 @@ def test_the_writer_thread_writes_the_same_log(tmp_path: Path, cycle: CycleResul
     assert np.array_equal(decode_grid(records[0]["grid"]).data, hall(UNKNOWN).data)
     assert sum(len(rec["rows"]) for rec in records if rec["kind"] == "poses") == 25
     assert len(seen) == 1 and isinstance(seen[0], LiveStatus) and seen[0].distance_to_goal_m == 14.2
+
+
+def test_dt_failure_rate_counts_failed_solves_over_all_solves(cycle: CycleResult) -> None:
+    import dataclasses
+
+    r = recorder()
+    assert metrics(r).dt_failure_rate == 0.0  # no solve yet
+    r.cycle(cycle, hall(), hall())  # one solve, succeeded
+    r.cycle(dataclasses.replace(cycle, dt_solves=2, dt_failures=1), hall(), hall())  # rescued by the retry
+    r.cycle(dataclasses.replace(cycle, dt_solves=2, dt_failures=2), hall(), hall())  # both failed
+    m = metrics(r)
+    assert (m.dt_solves, m.dt_failures) == (5, 3)
+    assert m.dt_failure_rate == pytest.approx(0.6)

@@ -175,3 +175,20 @@ def test_home_flag_alone_lists_and_runs_the_models_of_its_data_dir(tmp_path: Pat
         assert not (srv.cwd / "prednav-data").exists()  # nothing went to the default data dir
     finally:
         srv.stop()
+
+
+def test_a_failing_trial_says_why_in_its_rest_row_and_the_csv(server: Server) -> None:
+    """A trial that times out (0.5 s of sim time: far from its goal) is recorded with the worker's
+    machine-readable reason, the same in GET /api/trials/{id}, the list and the CSV export."""
+    with httpx.Client(base_url=server.url, timeout=10) as c:
+        tid = c.post("/api/trials", json={"world": "straight:1", "timeout_s": 0.5, "realtime": False},
+                     headers=AUTH).json()["id"]
+        t = wait_for(lambda: (r := c.get(f"/api/trials/{tid}").json())["state"] == "done" and r, 60, "the trial done")
+        assert t["automatic_outcome"] == "timeout", t
+        assert t["reason"] in ("slow_timeout", "stuck_timeout"), t
+        listed = {row["id"]: row for row in c.get("/api/trials").json()["items"]}
+        assert listed[tid]["reason"] == t["reason"]
+        header, *rows = [line.split(",") for line in c.get("/api/trials.csv").text.splitlines()]
+        assert rows[0][header.index("reason")] == t["reason"]
+        reasons = [term["name"] for term in c.get("/api/vocabulary").json()["failure_reasons"]]
+        assert t["reason"] in reasons

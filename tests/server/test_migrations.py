@@ -52,3 +52,30 @@ def test_one_head_and_rows_from_before_provenance_become_server_trials(tmp_path:
         row = conn.execute(text("SELECT source, code_version, overrides FROM trials")).one()
     assert tuple(row) == ("server", None, None)
     engine.dispose()
+
+
+def test_upgrade_from_0003_keeps_rows_and_fills_the_reason_from_their_metrics(tmp_path: Path) -> None:
+    """0004 (trial reason): every row survives, its columns unchanged; a row whose metrics carried a
+    reason gets it in the new column, the others (no metrics, or no reason in them) get NULL."""
+    url = db.sqlite_url(tmp_path / "r.sqlite")
+    db.migrate(url, "0003")
+    engine = create_engine(url)
+    metrics = ['{"outcome": "planner_failure", "reason": "no_path", "replans": 3}',  # a failure
+               '{"outcome": "success", "reason": null, "replans": 9}', None]  # a success; an error row
+    with engine.begin() as conn:
+        for i, m in enumerate(metrics):
+            conn.execute(text("INSERT INTO trials (state, priority, name, vehicle, world, v_max, prediction, seed, "
+                              "pace, config, notes, message, created_at, source, metrics) VALUES ('done', 0, :name, "
+                              "'sim', 'straight:1', 2.0, 'none', :seed, 0.0, '{}', 'n', 'm', '2026-01-01 00:00:00', "
+                              "'cli', :metrics)"), {"name": f"t{i}", "seed": i, "metrics": m})
+        before = conn.execute(text("SELECT * FROM trials ORDER BY id")).all()
+    db.migrate(url)
+    with engine.connect() as conn:
+        after = conn.execute(text("SELECT * FROM trials ORDER BY id")).mappings().all()
+    assert len(after) == len(before) == 3
+    assert [tuple(r[k] for k in r if k != "reason") for r in after] == [tuple(r) for r in before]
+    assert [r["reason"] for r in after] == ["no_path", None, None]
+    command.downgrade(db.alembic_config(url), "0003")
+    with engine.connect() as conn:
+        assert len(conn.execute(text("SELECT id FROM trials")).all()) == 3
+    engine.dispose()

@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 from server.schemas import LatencyMode
 from server.tables import ExperimentState, TrialState
 from stack.runtime.missions import MissionWorld, TrialSpec
-from stack.runtime.outcome import Outcome
+from stack.runtime.outcome import FailureReason, Outcome
 from stack.runtime.predictors import BUILTIN_MODES
 
 WEBUI_JS = Path(__file__).resolve().parents[2] / "server" / "webui" / "js"
@@ -23,6 +23,7 @@ def test_vocabulary_is_the_python_enums_with_descriptions(api: TestClient) -> No
     assert r.status_code == 200, r.text
     v = r.json()
     assert [t["name"] for t in v["outcomes"]] == [o.value for o in Outcome]
+    assert [t["name"] for t in v["failure_reasons"]] == [r.value for r in FailureReason]
     assert [t["name"] for t in v["trial_states"]] == [s.value for s in TrialState]
     assert [t["name"] for t in v["experiment_states"]] == [s.value for s in ExperimentState]
     assert [t["name"] for t in v["prediction_modes"]] == list(BUILTIN_MODES)

@@ -26,8 +26,11 @@ log = logging.getLogger(__name__)
 
 CSV_FIELDS = ["cell", "label", "trial", "world", "prediction", "v_max", "seed", "outcome",
               "time_to_goal_s", "path_length_m", "max_speed_mps", "mean_speed_mps", "min_clearance_m",
-              "duration_s", "replans", "plan_failures", "recoveries", "unknown_share", "predicted_share",
-              "realtime_factor", "mean_tracking_error_m", "max_tracking_error_m", "model", "reason", "message"]
+              "duration_s", "replans", "plan_failures", "recoveries", "dt_solves", "dt_failures",
+              "dt_failure_rate", "unknown_share", "predicted_share", "realtime_factor", "mean_tracking_error_m",
+              "max_tracking_error_m", "model", "reason", "message"]
+# A successful drive should see at most this share of its DT solves fail (the summary counts those above).
+DT_FAILURE_LIMIT = 0.05
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +48,8 @@ class CellSummary:
     mean_time_to_goal_s: float | None  # over successful trials
     outcomes: dict[str, int]
     reasons: dict[str, int] = field(default_factory=dict)  # FailureReason value -> count, failures only
+    mean_dt_failure_rate: float | None = None  # failed / all DT solves, mean over successful trials
+    dt_failure_over_limit: float | None = None  # share of successful trials above DT_FAILURE_LIMIT
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,7 +155,8 @@ def write_csv(path: Path, rows: Iterable[dict[str, Any]]) -> None:
 
 
 def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSummary]:
-    """Per-cell success k/n with the 95% Wilson interval and mean time to goal."""
+    """Per-cell success k/n with the 95% Wilson interval, mean time to goal and the DT failure
+    rate of the successful trials (its mean, and the share of them above DT_FAILURE_LIMIT)."""
     out = []
     for c, cell in enumerate(spec.cells):
         mine = [r for r in rows if r["cell"] == c]
@@ -159,6 +165,8 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
         lo, hi = wilson_interval(k, n)
         times = [float(r["time_to_goal_s"]) for r in mine
                  if r.get("outcome") == "success" and r.get("time_to_goal_s") is not None]
+        rates = [float(r["dt_failure_rate"]) for r in mine
+                 if r.get("outcome") == "success" and r.get("dt_failure_rate") not in (None, "")]
         outcomes: dict[str, int] = {}
         reasons: dict[str, int] = {}
         for r in mine:
@@ -166,7 +174,9 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
             if r.get("reason"):
                 reasons[str(r["reason"])] = reasons.get(str(r["reason"]), 0) + 1
         out.append(CellSummary(cell_label(cell), cell.prediction, cell.v_max, n, k, k / n if n else 0.0,
-                               lo, hi, sum(times) / len(times) if times else None, outcomes, reasons))
+                               lo, hi, sum(times) / len(times) if times else None, outcomes, reasons,
+                               sum(rates) / len(rates) if rates else None,
+                               sum(x > DT_FAILURE_LIMIT for x in rates) / len(rates) if rates else None))
     return out
 
 
@@ -182,25 +192,29 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary],
              f"{spec.trials} trials per cell over {where}; wall time {wall_s:.1f} s"
              + (f" with {workers} workers" if workers else "") + f" on {os.cpu_count()} CPUs.", "",
              "| cell | prediction | v_max [m/s] | success | rate | 95% Wilson CI | mean time to goal [s] | outcomes "
-             "| failure reasons |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"| failure reasons | DT failure rate, mean of successes | successes above {DT_FAILURE_LIMIT:.0%} |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in cells:
         t = f"{s.mean_time_to_goal_s:.2f}" if s.mean_time_to_goal_s is not None else "–"
         oc = ", ".join(f"{k} {v}" for k, v in sorted(s.outcomes.items()))
         why = ", ".join(f"{k} {v}" for k, v in sorted(s.reasons.items())) or "–"
+        dt = f"{s.mean_dt_failure_rate:.1%}" if s.mean_dt_failure_rate is not None else "–"
+        over = f"{s.dt_failure_over_limit:.0%}" if s.dt_failure_over_limit is not None else "–"
         lines.append(f"| {s.label} | {s.prediction} | {s.v_max:g} | {s.successes}/{s.n} | {s.rate:.2f} | "
-                     f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} | {why} |")
+                     f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} | {why} | {dt} | {over} |")
     if holdout:
         lines += ["", holdout]
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")
     with (out_dir / "summary.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["label", "prediction", "v_max", "successes", "n", "rate", "ci_low", "ci_high",
-                    "mean_time_to_goal_s"])
+                    "mean_time_to_goal_s", "mean_dt_failure_rate", "dt_failure_over_limit"])
         for s in cells:
             w.writerow([s.label, s.prediction, s.v_max, s.successes, s.n, f"{s.rate:.4f}",
                         f"{s.ci_low:.4f}", f"{s.ci_high:.4f}",
-                        "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}"])
+                        "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}",
+                        "" if s.mean_dt_failure_rate is None else f"{s.mean_dt_failure_rate:.4f}",
+                        "" if s.dt_failure_over_limit is None else f"{s.dt_failure_over_limit:.4f}"])
 
 
 def plot_summary(path: Path, spec: ExperimentSpec, cells: list[CellSummary]) -> None:

@@ -1,17 +1,32 @@
 // History: trials filtered (outcome, state, prediction, world, v_max range, dates, experiment),
-// sorted by a column (server-side), paginated. A row opens the trial's detail page.
+// sorted by a column (server-side), paginated. A row opens the trial's detail page. Each row says
+// why a trial failed (its reason, beside the outcome); above the table, failures counted by reason
+// over the listed trials.
 
 import { get, query } from "../api.js";
 import { card, date, field, h, num, outcomeBadge } from "../dom.js";
-import { describeOutcome, OUTCOMES, TRIAL_STATES } from "../vocabulary.js";
+import { describeOutcome, describeReason, FAILURE_REASONS, OUTCOMES, TRIAL_STATES } from "../vocabulary.js";
 
 const COLUMNS = [
   ["id", "#", "id"], ["created_at", "date", "created_at"], ["world", "world", "world"],
   ["prediction", "prediction", "prediction"], ["v_max", "v_max [m/s]", "v_max"], ["outcome", "outcome", "outcome"],
-  [null, "time to goal [s]"], [null, "max speed [m/s]"], [null, "state"],
+  [null, "reason"], [null, "time to goal [s]"], [null, "max speed [m/s]"], [null, "state"],
 ];
 
 const saved = { sort: "-id", limit: 25, offset: 0, filters: {} }; // kept while the tab lives
+
+/** The listed trials' failures counted by reason ("no_path 3 · dt_infeasible 1"), in the vocabulary's order. */
+function reasonCounts(items) {
+  const counts = new Map();
+  for (const t of items) if (t.reason) counts.set(t.reason, (counts.get(t.reason) || 0) + 1);
+  if (!counts.size) return [items.length ? "no failure reasons among the listed trials" : ""];
+  const order = [...FAILURE_REASONS, ...[...counts.keys()].filter((r) => !FAILURE_REASONS.includes(r))];
+  const parts = order.filter((r) => counts.has(r)).map((r) =>
+    h("span", { class: "reason-count", dataset: { reason: r, n: String(counts.get(r)) }, title: describeReason(r) },
+      `${r} ${counts.get(r)}`));
+  const total = [...counts.values()].reduce((a, b) => a + b, 0);
+  return [`${total} of ${items.length} listed trials did not succeed; by reason: `, ...parts.flatMap((p, i) => (i ? [" · ", p] : [p]))];
+}
 
 export async function mount(root, { query: hashQuery }) {
   const models = await get("/models", { quiet: true }).catch(() => []);
@@ -81,11 +96,13 @@ export async function mount(root, { query: hashQuery }) {
       h("td", {}, h("a", { href: `#/trials/${t.id}` }, String(t.id))), h("td", {}, date(t.created_at)),
       h("td", {}, t.world), h("td", {}, t.prediction), h("td", { class: "num" }, num(t.v_max, 1)),
       h("td", {}, outcomeBadge(t.outcome, t.operator_outcome)),
+      h("td", { class: "reason", title: t.reason ? describeReason(t.reason) : "" }, t.reason || ""),
       h("td", { class: "num" }, num(t.metrics?.time_to_goal_s, 2)), h("td", { class: "num" }, num(t.metrics?.max_speed_mps, 2)),
       h("td", {}, t.state)));
     table.replaceChildren(h("thead", {}, head),
       h("tbody", {}, rows.length ? rows : h("tr", {}, h("td", { colspan: COLUMNS.length, class: "hint" }, "no trials match"))));
     pending = page.items.some((t) => t.state !== "done");
+    reasons.replaceChildren(...reasonCounts(page.items));
     const first = page.total ? page.offset + 1 : 0;
     const last = page.offset + page.items.length;
     pager.replaceChildren(
@@ -97,7 +114,8 @@ export async function mount(root, { query: hashQuery }) {
       pageSize);
   }
 
-  root.append(card("Filters", form), card("Trials", h("div", { class: "scroll" }, table), pager));
+  const reasons = h("p", { id: "reason-counts", class: "hint" });
+  root.append(card("Filters", form), card("Trials", reasons, h("div", { class: "scroll" }, table), pager));
   await load();
   const timer = setInterval(() => { if (pending && document.visibilityState === "visible") load(); }, 5000);
   return () => clearInterval(timer);

@@ -39,7 +39,7 @@ export async function mount(root, { args }) {
     ["Model", t.model || "—"], ["v_max", num(t.v_max, 1, "m/s")], ["Seed", String(t.seed)], ["Vehicle", t.vehicle],
     ["Pace", t.realtime ? "real time" : "as fast as possible"], ["Created", date(t.created_at)],
     ["Started", date(t.started_at)], ["Finished", date(t.finished_at)],
-    ["Automatic outcome", t.automatic_outcome || "—"], ["Operator outcome", t.operator_outcome || "—"],
+    ["Automatic outcome", t.automatic_outcome || "—"], ["Reason", t.reason || "—"], ["Operator outcome", t.operator_outcome || "—"],
     ["Experiment", t.experiment_id ? h("a", { href: `#/experiments/${t.experiment_id}` }, `#${t.experiment_id}`) : "—"],
     ["Message", t.message || "—"]];
   const m = [["time to goal", num(metrics.time_to_goal_s, 2, "s")], ["path length", num(metrics.path_length_m, 2, "m")],
