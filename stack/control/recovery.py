@@ -85,6 +85,9 @@ class Recovery:
         self._target: float | None = None  # heading to turn to [rad]; None: one reverse arc
         self._arc: Arc | None = None
         self._planned: list[Arc] = []  # the searched manoeuvre's arcs still to drive
+        self._latest: DistanceField | None = None  # the latest planning map's clearance (watch)
+        self._checked: DistanceField | None = None  # the field the arc in progress was last checked on
+        self.aborted = 0  # manoeuvres stopped because the latest map closed the arc in progress
         self._arcs = 0
         self._last_xy = (0.0, 0.0)
         self._travelled = 0.0
@@ -113,6 +116,22 @@ class Recovery:
         return self._begin(state, t, reverse=True) or (
             self._target is not None and self._begin(state, t, reverse=False))
 
+    def watch(self, field: DistanceField) -> None:
+        """The latest planning map's clearance: the rest of the arc in progress is checked on it
+        whenever it changes, and the manoeuvre stops where it no longer keeps the margin (arcs
+        are driven open-loop, and a wall seen on the way was free space when they were chosen)."""
+        self._latest = field
+
+    def _still_clear(self, state: State, current: Arc, remaining: float) -> bool:
+        field = self._latest
+        if field is None or field is self._checked or remaining <= 0.05:
+            return True
+        self._checked = field
+        poses = arc(state, current.delta, remaining, self.vehicle.wheelbase_m, reverse=current.reverse)
+        pts = footprint_points(self.vehicle, poses[:, 0], poses[:, 1], poses[:, 2])
+        clear = field.at(pts.reshape(-1, 2)).reshape(pts.shape[:2]).min(axis=1)
+        return bool((clear[1:] >= min(self.config.margin_m, clear[0]) - 1e-3).all())
+
     def command(self, state: State, t: float) -> DriveCommand | None:
         """The command at ``state``; None once the manoeuvre is over."""
         current = self._arc
@@ -122,6 +141,10 @@ class Recovery:
         self._travelled += math.hypot(state.x - self._last_xy[0], state.y - self._last_xy[1])
         self._last_xy = (state.x, state.y)
         remaining = current.length_m - self._travelled
+        if not self._still_clear(state, current, remaining):
+            self._arc, self._planned = None, []
+            self.aborted += 1
+            return None
         if remaining <= 0.02 or t > self._deadline_s:
             if abs(state.v) > cfg.stopped_speed_mps:
                 return DriveCommand(0.0, current.delta, brake=True)  # stop before the next move
@@ -153,6 +176,7 @@ class Recovery:
         if chosen is None:
             return False
         self._arc = chosen
+        self._checked = None  # check the new arc on the latest map at its first command
         self._arcs += 1
         self._last_xy = (state.x, state.y)
         self._travelled = 0.0

@@ -597,12 +597,13 @@ class RecoveryConfig:
     align_offset_m: float = 0.2  # goal: footprint centre this close to the path [m]
     align_heading_rad: float = 0.2  # goal: heading this close to the path's tangent [rad]
     search_skip_m: float = 1.5  # goal: on the path from this far past the car on (beyond the lead-in) [m]
+    window_m: float = 6.0  # manoeuvres are chosen on the map this far around the car, unknown = obstacle [m]
 
     def __post_init__(self) -> None:
         _positive(self, "stopped_speed_mps", "after_s", "distance_m", "min_arc_m", "speed_mps",
                   "heading_tolerance_rad", "max_arcs", "search_step_m", "search_cell_m",
                   "search_heading_bins", "search_expansions", "comfort_m", "align_offset_m",
-                  "align_heading_rad")
+                  "align_heading_rad", "window_m")
         _nonnegative(self, "switch_cost", "search_skip_m")
         if self.reverse_cost < 1.0:
             raise ConfigError(f"RecoveryConfig.reverse_cost must be >= 1, got {self.reverse_cost}")

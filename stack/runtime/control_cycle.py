@@ -14,6 +14,7 @@ RRT from the same state found a followable path in 2 of 3 seeds.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -26,8 +27,9 @@ from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
 from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
-from stack.core.config import StackConfig
-from stack.planning.horizon import HorizonPoint, horizon_point
+from stack.core.config import ClearanceConfig, StackConfig
+from stack.planning.clearance import build_clearance, crop_grid
+from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
 from stack.planning.planner import PlannerConfig, PlanningProblem, PlanResult, plan
 
 
@@ -84,6 +86,7 @@ class ControlCycle:
         self._field: DistanceField | None = None  # clearance of the latest planning map
         self._towards: tuple[float, float] | None = None  # the latest plan's horizon point
         self._route: np.ndarray | None = None  # (N, 2) the latest plan's dense path [m]
+        self._map: OccupancyGrid | None = None  # the latest planning map (recovery's own field)
 
     def run(self, planning_map: OccupancyGrid, state: State, goal_xy: tuple[float, float], v_max: float,
             t: float) -> CycleResult:
@@ -95,6 +98,8 @@ class ControlCycle:
                                   np.asarray(goal_xy, dtype=np.float64), v_max, t)
         result = plan(problem, self.planner_config, self.rng, self._previous_plan)
         self._field = result.field
+        self._map = planning_map
+        self.recovery.watch(result.field)
         if result.horizon is not None:
             self._towards = (float(result.horizon.xy[0]), float(result.horizon.xy[1]))
         self._route = result.path.xy if result.path is not None else None
@@ -110,7 +115,10 @@ class ControlCycle:
             solves, failures = 1, int(not dt_result.ok)
             if not dt_result.ok:  # one retry towards a nearer horizon point (H / 2), cold
                 near = horizon_point(result.path, state_xy(state), 0.5 * cfg.transcription.horizon_s)
-                retry = self.solver.solve(self._problem(near, state, result, v_cap, t), None)
+                # From the straight line, not the path the first solve started from: near the goal
+                # both horizon points are the goal, and the same guess would fail the same way.
+                retry = self.solver.solve(dataclasses.replace(self._problem(near, state, result, v_cap, t),
+                                                              reference=None, reference_s=None), None)
                 solves, failures = 2, 1 + int(not retry.ok)
                 dt_result = retry if retry.ok else dt_result
             trajectory = dt_result.trajectory
@@ -141,7 +149,9 @@ class ControlCycle:
         v_goal = float(np.clip(h.v_mps, veh.v_min, max(veh.v_min, v_max - 0.5 * v_tol)))
         delta = float(np.clip(h.steering_angle(veh.wheelbase_m), veh.delta_min, veh.delta_max))
         goal = State(float(h.xy[0]), float(h.xy[1]), v_goal, float(h.heading_rad), delta)
-        return TranscriptionProblem(state, goal, result.field, v_max, t)
+        path = result.path
+        along = (closest_s(path, state_xy(state)), h.s_m) if path is not None else None
+        return TranscriptionProblem(state, goal, result.field, v_max, t, path, along)
 
     def track(self, active: CycleResult, state: State, t: float, v_max: float) -> DriveCommand:
         """The 50 Hz command along the active cycle's gains, capped at ``v_max``.
@@ -176,16 +186,29 @@ class ControlCycle:
         elif (rec.enabled and self.recoveries < rec.max_attempts and self._field is not None
               and t - self._stuck_since >= rec.after_s):
             self._stuck_since = t  # no admissible arc: look again after another after_s
+            field = self._recovery_field(state)
             planned = None
             if rec.search and self._route is not None:
-                planned = plan_manoeuvre(self._field, state, self._route, rec, self.config.vehicle,
+                planned = plan_manoeuvre(field, state, self._route, rec, self.config.vehicle,
                                          goal_clearance_m=self.config.transcription.obstacle_radius_m)
-            if self.recovery.start(self._field, state, t, self._towards, planned):
+            if self.recovery.start(field, state, t, self._towards, planned):
                 self.recoveries += 1
                 move = self.recovery.command(state, t)
                 if move is not None:
                     return move
         return DriveCommand(0.0, command.steering_rad, brake=True)
+
+
+    def _recovery_field(self, state: State) -> DistanceField:
+        """Clearance for choosing manoeuvres: the latest planning map around the car with unknown
+        space as an obstacle. Planning counts unknown as free (the paper's optimism); a slow
+        manoeuvre, often in reverse, into space nobody has seen is not worth that risk."""
+        assert self._field is not None
+        if self._map is None:
+            return self._field
+        r = self.config.recovery.window_m
+        grid = crop_grid(self._map, np.array([state.x - r, state.y - r]), np.array([state.x + r, state.y + r]))
+        return build_clearance(grid, ClearanceConfig(unknown_is_free=False))
 
 
 def state_xy(state: State) -> np.ndarray:

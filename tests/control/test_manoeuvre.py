@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from stack.control.manoeuvre import plan_manoeuvre
-from stack.control.recovery import Recovery, footprint_points
+from stack.control.recovery import Arc, Recovery, footprint_points
 from stack.core import FREE, OCCUPIED, DistanceField, OccupancyGrid, Pose2D, State, wrap_angle
 from stack.core.config import ClearanceConfig, RecoveryConfig, VehicleConfig
 from stack.planning.clearance import build_clearance
@@ -68,3 +68,17 @@ def test_boxed_in_finds_nothing() -> None:
     start = State(1.5 - VC.centre_offset_m, 1.5, 0.0, 0.0, 0.0)
     path = np.array([[1.5, 1.5], [-3.0, 1.5]])
     assert plan_manoeuvre(field, start, path, RC, VC, goal_clearance_m=0.35) is None
+
+
+def test_an_arc_that_the_latest_map_closes_is_not_driven_on() -> None:
+    open_field = _dead_end(2.2)
+    start = State(4.0, 1.1, 0.0, 0.0, 0.0)
+    rec = Recovery(RC, VC)
+    rec.watch(open_field)
+    assert rec.start(open_field, start, 0.0, None, [Arc(0.0, 1.0, True)])  # 1 m straight back
+    assert rec.command(start, 0.0) is not None and rec.active
+    data = np.full((48, 170), OCCUPIED, np.int8)
+    data[2:-2, :162] = FREE
+    data[:, 68:72] = OCCUPIED  # a wall seen 0.4 m behind the bumper, across the corridor
+    rec.watch(build_clearance(OccupancyGrid(data, 0.05, Pose2D(-0.1, -0.1, 0.0)), ClearanceConfig()))
+    assert rec.command(start, 0.02) is None and not rec.active and rec.aborted == 1
