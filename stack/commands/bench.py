@@ -1,4 +1,5 @@
-"""``prednav bench``: stage latencies (p50/p95/p99 ms) on this machine, as JSON."""
+"""``prednav bench``: stage latencies (p50/p95/p99 ms), real-time factors and DT failure rates of
+whole trials on this machine, as JSON; ``--profile DIR`` writes where a trial's time goes."""
 
 from __future__ import annotations
 
@@ -30,6 +31,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--warm-start-study", action="store_true",
                    help="instead: cold vs warm-started RRT over replanning drives (time, iterations, "
                    "path change between cycles)")
+    p.add_argument("--realtime", action="store_true",
+                   help="only the real-time factors and DT failure rates of whole trials (no prediction "
+                   "and zero-shot at 3 and 4 m/s, median of 3 each); a full run includes them")
+    p.add_argument("--profile", type=Path, metavar="DIR",
+                   help="instead: cProfile one whole trial per configuration and write DIR/profile.json "
+                   "and DIR/profile.md (time per stage)")
     p.set_defaults(handler=_run)
 
 
@@ -47,6 +54,16 @@ def _run(args: argparse.Namespace) -> int:
         from stack.runtime.tools.bench.planning import warm_start_study
 
         _emit(json.dumps(warm_start_study(), indent=2), args.out)
+        return 0
+    if args.profile is not None:
+        from stack.runtime.tools.bench_profile import profile_trials, write_profile
+
+        doc = profile_trials()
+        write_profile(args.profile, doc)
+        _emit(json.dumps(doc, indent=2), args.out)
+        return 0
+    if args.realtime:
+        _emit(json.dumps({"stages": {}, "realtime_factor": realtime_factors()}, indent=2), args.out)
         return 0
     if args.list:
         names = sorted(all_cases())

@@ -38,6 +38,9 @@ stays selectable and is tested alongside it. ``expand=True`` on the whole NLP wa
 than this MX graph (SX call nodes copy the 4096-value window into every interpolant derivative
 call), so the dynamics are expanded SX functions and the interpolant is one MX call per point.
 A failed solve returns a status and the braking fallback (fallback.py); it never raises.
+Each solve starts from the smoothed path the horizon point lies on when the problem carries it
+(guess.py, ``TranscriptionConfig.initial_guess``): the previous solution shifted in time failed
+2.6x as many solvable problems on real-building drives (docs/bench/dt.md).
 """
 
 from __future__ import annotations
@@ -54,8 +57,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stack.control.fallback import brake_along
+from stack.control.guess import along_path, straight
 from stack.control.window import ClearanceWindow, extract_window
-from stack.core import ConfigError, DistanceField, State, Trajectory
+from stack.core import ConfigError, DistanceField, Path, State, Trajectory
 from stack.core.config import TranscriptionConfig, VehicleConfig
 from stack.vehicle import bicycle
 
@@ -102,6 +106,8 @@ class TranscriptionProblem:
     field: DistanceField  # clearance field of the planning map
     v_max: float  # the trial's speed limit [m/s]
     t0: float = 0.0  # loop time of ``start`` [s]; becomes Trajectory.t0
+    reference: Path | None = None  # the smoothed path the horizon point lies on (for the guess)
+    reference_s: tuple[float, float] | None = None  # its arc lengths at the car and at ``goal`` [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -268,7 +274,7 @@ class DirectTranscription:
     def solve(self, problem: TranscriptionProblem,
               warm_start: TranscriptionResult | None = None) -> TranscriptionResult:
         """Solve one cycle; ``warm_start`` is the previous cycle's result (shifted to ``t0``)."""
-        cfg, veh = self.config, self.vehicle
+        veh = self.vehicle
         if not veh.v_min <= problem.v_max <= veh.v_ceiling:
             raise ConfigError(f"TranscriptionProblem.v_max must be in [{veh.v_min}, {veh.v_ceiling}], "
                               f"got {problem.v_max}")
@@ -276,10 +282,44 @@ class DirectTranscription:
         if not (np.all(np.isfinite(x_start)) and np.all(np.isfinite(x_goal))):
             raise ConfigError("TranscriptionProblem: start and goal must be finite")
         previous = warm_start.trajectory if warm_start is not None else None
+        w0, warm = self._guess(problem, warm_start)
+        return self._solve_from(problem, w0, warm, previous,
+                                warm_start.multipliers if warm and warm_start is not None else None)
+
+    def _guess(self, problem: TranscriptionProblem,
+               warm_start: TranscriptionResult | None) -> tuple[NDArray[np.float64], bool]:
+        """The initial guess, and whether it is a warm start (solved with the warm solver's
+        small initial barrier).
+
+        ``initial_guess = "path"``: the smoothed path when the problem carries one, else as
+        "shifted": the previous solution shifted to ``t0``, else a straight line. Measured on
+        1,315 recorded solves of 14 real-building drives (known map, 3 m/s; docs/bench/dt.md):
+        from the path 18 solves failed that another guess solves (47 from the shifted guess) and
+        20 ran into the iteration limit (39); successful solves took p50 / p99 / max 15 / 42 / 67
+        iterations (11 / 45 / 97). The shifted guess is the previous answer coasting past its
+        end: after a replan it lies off the new path (within 0.1 m of it in none of those solves).
+        """
+        if (self.config.initial_guess == "path" and problem.reference is not None
+                and problem.reference_s is not None):
+            return self._cold_guess(problem), False
         if warm_start is not None and warm_start.primal is not None:
-            w0 = self._shifted(warm_start, problem)
-        else:
-            w0 = self._straight(x_start, x_goal, problem.v_max)
+            return self._shifted(warm_start, problem), warm_start.ok
+        return self._cold_guess(problem), False
+
+    def _cold_guess(self, problem: TranscriptionProblem) -> NDArray[np.float64]:
+        x_start, x_goal = problem.start.as_array(), problem.goal.as_array()
+        if problem.reference is not None and problem.reference_s is not None:
+            return self._pack(*along_path(problem.reference, problem.reference_s, x_start, problem.v_max,
+                                          self._reachable_speed(problem), self.config, self.vehicle))
+        return self._pack(*straight(x_start, x_goal, problem.v_max, self.config, self.vehicle))
+
+    def _solve_from(self, problem: TranscriptionProblem, w0: NDArray[np.float64], warm: bool,
+                    previous: Trajectory | None,
+                    multipliers: tuple[NDArray[np.float64], NDArray[np.float64]] | None) -> TranscriptionResult:
+        cfg, veh = self.config, self.vehicle
+        x_start, x_goal = problem.start.as_array(), problem.goal.as_array()
+        x_goal[2] = self._reachable_speed(problem)
+        w0 = w0.copy()
         w0[:5] = x_start
         # The window depends on the problem only (not on the guess), so that a warm start
         # changes the path to the answer, not the answer.
@@ -317,10 +357,9 @@ class DirectTranscription:
             return self._fallback(problem, previous, SolveStatus.NUMERICAL_ERROR, 0, 0.0,
                                   "non-finite clearance window")
         args = {"x0": w0, "p": params, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": self._ubg}
-        multipliers = warm_start.multipliers if warm_start is not None and warm_start.ok else None
-        if multipliers is not None and cfg.solver == "ipopt":
+        if warm and multipliers is not None and cfg.solver == "ipopt":
             args["lam_x0"], args["lam_g0"] = multipliers
-        solver = self._warm if multipliers is not None else self._cold
+        solver = self._warm if warm else self._cold
         t_start = time.perf_counter()
         try:
             sol = solver(**args)
@@ -347,6 +386,27 @@ class DirectTranscription:
         return TranscriptionResult(
             status, self._trajectory(w, problem.t0), iterations, elapsed, float(sol["f"]), message,
             primal=w, multipliers=(np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()))
+
+    def _reachable_speed(self, problem: TranscriptionProblem) -> float:
+        """The goal speed, clamped to what the acceleration bounds reach from the start's speed
+        over the distance to the goal (along the path when the problem carries it, else the
+        straight line, which the drive is at least as long as).
+
+        v(s) ignores the car's speed: stopped 1.2 m before the goal, the path still asks for
+        v_max there, which no trajectory reaches (every such cycle failed). Measured on the
+        failed solves of two depot drives: 38 of 105 solve with the clamp, none without.
+        """
+        veh = self.vehicle
+        start, goal = problem.start, problem.goal
+        if problem.reference_s is not None:
+            dist = max(problem.reference_s[1] - problem.reference_s[0], 0.0)
+        else:
+            dist = math.hypot(goal.x - start.x, goal.y - start.y)
+        v0 = max(start.v, 0.0)
+        tol = self.config.final_tolerance[2]  # the goal box is v_goal +- tol: keep it inside reach
+        hi = math.sqrt(v0**2 + 2.0 * veh.accel_max * dist) - tol
+        lo = math.sqrt(max(v0**2 + 2.0 * veh.accel_min * dist, 0.0)) + tol
+        return float(np.clip(goal.v, lo, max(hi, lo)))
 
     def _fallback(self, problem: TranscriptionProblem, previous: Trajectory | None,
                   status: SolveStatus, iterations: int, elapsed: float,
@@ -401,19 +461,6 @@ class DirectTranscription:
         lbx[first.start:first.start + 5] = -np.inf
         ubx[first.start:first.start + 5] = np.inf
         return lbx, ubx
-
-    def _straight(self, x_start: NDArray[np.float64], x_goal: NDArray[np.float64],
-                  v_max: float) -> NDArray[np.float64]:
-        """Cold guess: states interpolated from start to goal (heading unwrapped), zero inputs."""
-        cfg, n = self.config, self._n
-        goal = x_goal.copy()
-        goal[3] = x_start[3] + math.remainder(goal[3] - x_start[3], 2 * math.pi)
-        a = np.linspace(0.0, 1.0, n)[:, None]
-        states = (1 - a) * x_start + a * goal
-        speed = float(np.clip(0.5 * (x_start[2] + goal[2]), self.vehicle.v_min, v_max))
-        dist = float(np.hypot(*(goal[:2] - x_start[:2])))
-        dt = float(np.clip(dist / speed / (n - 1), cfg.dt_min_s, cfg.dt_max_s))
-        return self._pack(states, np.zeros((n - 1, NU)), dt)
 
     def _shifted(self, previous: TranscriptionResult, problem: TranscriptionProblem) -> NDArray[np.float64]:
         """Warm guess: the previous solution re-sampled from the new t0, extended past its end."""

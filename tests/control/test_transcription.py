@@ -202,3 +202,14 @@ def test_a_start_beside_a_wall_keeps_its_clearance_first_and_gains_the_radius_la
     k = TranscriptionConfig().start_relax_knots
     assert clear[1:k + 1].min() >= 0.17 - 0.01 - 1e-3
     assert clear[k + 1:].min() >= CFG.obstacle_radius_m - 1e-3
+
+
+def test_a_goal_speed_out_of_reach_is_clamped_to_what_the_car_can_reach(dt_solver):
+    """Creeping at 0.5 m/s 1.2 m before the goal, the path's v(s) still asks 2.95 m/s there; at
+    most sqrt(v0^2 + 2 a_max d) = 2.5 m/s is reachable, and the solve arrives just below that
+    instead of failing."""
+    start, goal = State(0.0, 0.0, 0.5, 0.0, 0.0), State(1.2, 0.0, 2.95, 0.0, 0.0)
+    res = dt_solver.solve(TranscriptionProblem(start, goal, disc_field(None), v_max=3.0))
+    assert res.ok
+    reach = math.sqrt(0.5**2 + 2 * VEH.accel_max * 1.2)
+    assert reach - 2 * CFG.final_tolerance[2] - TOL <= res.trajectory.states[-1, 2] <= reach + TOL
