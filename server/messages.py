@@ -27,7 +27,8 @@ string, so a misspelt message is a type error, not a command that silently does 
     └── Event
         ├── Ready(pid)                     the worker imported the runtime and takes requests
         ├── Heartbeat(pid, mono)           every Settings.worker_hang_timeout_s / 8, from its own thread:
-        │                                  none for the hang timeout and the supervisor kills the worker
+        │                                  none for the hang timeout (the set-up timeout before a trial's
+        │                                  first tick: server.hang_watch) and the supervisor kills the worker
         ├── Started(trial_id, wall)
         ├── Status(trial_id, ...)          every replan: the snapshot behind GET /api/status
         ├── Maps(trial_id, t_s, observed, planning)   PNG grids, only when changed, <= 1 Hz

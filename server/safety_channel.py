@@ -12,9 +12,17 @@ Words (float64, guarded by one process-shared lock so that a word pair is never 
     ENGAGED      1.0 while the latch is engaged (the server writes it)
     GENERATION   counts engagements (the server bumps it on each)
     TRIAL        the trial the worker's loop runs (-1: none yet)
-    TICKED       1.0 once that trial's loop has ticked (it brakes from its first tick otherwise)
+    TICKED       when that trial's loop first ticked (time.monotonic(), 0.0 before): until then the
+                 car is at rest (its first tick brakes), and the hang watchdog allows set-up its longer
+                 bound (server.hang_watch)
     ACK_GEN      the engagement the worker last acknowledged
     ACK_T, ACK_SPEED, ACK_WALL   the acknowledging tick: trial time [s], speed [m/s], time.time()
+
+The server side never waits long for the lock: a worker stopped (SIGSTOP) or killed while it held
+it (for the microseconds of a tick's read) would otherwise block the e-stop route, on the event
+loop, for good. After ``SERVER_LOCK_WAIT_S`` it reads and writes without the lock: the words are
+single aligned float64 stores, and the worker writes an acknowledgement's fields before its
+generation, so at worst a tick reads an engagement one tick late.
 
 The ordinary messages (``Estop``, ``Clear``, ``EstopAck`` in server.messages) still flow: the
 acknowledgement goes out on the event queue too, for the stream and the logs.
@@ -22,12 +30,16 @@ acknowledgement goes out on the event queue too, for the stream and the logs.
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
 ENGAGED, GENERATION, TRIAL, TICKED, ACK_GEN, ACK_T, ACK_SPEED, ACK_WALL = range(8)
 WORDS = 8
+SERVER_LOCK_WAIT_S = 0.005  # the longest the server side waits for the lock before going on without it
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,30 +62,52 @@ class SafetyChannel:
 
     # ------------------------------------------------------------------ server side
 
+    @contextmanager
+    def _server_lock(self) -> Iterator[None]:
+        """The lock if it comes within SERVER_LOCK_WAIT_S, else nothing (see the module docstring)."""
+        held = self._lock.acquire(True, SERVER_LOCK_WAIT_S)
+        try:
+            yield
+        finally:
+            if held:
+                self._lock.release()
+
     def engage(self) -> int:
         """Engage the latch; the generation this engagement is acknowledged under."""
-        with self._lock:
+        with self._server_lock():
             w = self._words
             w[GENERATION] += 1.0
             w[ENGAGED] = 1.0
             return int(w[GENERATION])
 
     def release(self) -> None:
-        with self._lock:
+        with self._server_lock():
             self._words[ENGAGED] = 0.0
 
     def loop_state(self) -> tuple[int, bool]:
         """(the trial the worker's loop runs, whether it has ticked)."""
-        with self._lock:
+        with self._server_lock():
             return int(self._words[TRIAL]), bool(self._words[TICKED])
 
     def ack(self, generation: int) -> BrakeAck | None:
         """The acknowledgement of ``generation`` (or of a later engagement), if a tick wrote one."""
-        with self._lock:
+        with self._server_lock():
             w = self._words
             if int(w[ACK_GEN]) < generation:
                 return None
             return BrakeAck(int(w[ACK_GEN]), w[ACK_T], w[ACK_SPEED], w[ACK_WALL])
+
+    def first_tick(self, trial_id: int) -> float | None:
+        """When ``trial_id``'s loop first ticked (time.monotonic()), None before (or for another
+        trial); -inf when the lock is not free at once: the watchdog must never wait on it (a
+        worker stopped or killed inside a tick keeps it), and "driving" is the safe answer."""
+        if not self._lock.acquire(False):
+            return -math.inf
+        try:
+            ticked = self._words[TICKED]
+            return ticked if int(self._words[TRIAL]) == trial_id and ticked else None
+        finally:
+            self._lock.release()
 
     # ------------------------------------------------------------------ worker side
 
@@ -87,7 +121,8 @@ class SafetyChannel:
         to read, which it now acknowledges here, or None)."""
         with self._lock:
             w = self._words
-            w[TICKED] = 1.0
+            if not w[TICKED]:
+                w[TICKED] = time.monotonic()
             if not w[ENGAGED]:
                 return False, None
             gen = int(w[GENERATION])

@@ -60,6 +60,9 @@ class WorkerFault(BaseModel):
     at: float = Field(description="when it was handled (the hung worker killed) [s since the epoch]")
     pid: int | None = Field(None, description="the faulty worker process's id")
     silent_s: float | None = Field(None, description="how long the hung worker had sent nothing [s]")
+    phase: Literal["idle", "setup", "driving"] | None = Field(None, description=
+        "what the hung worker's trial was doing: idle (none), setup (dispatched, its loop had not ticked: "
+        "the car at rest, allowed worker_setup_timeout_s), driving; None for a death")
     detail: str = Field(description="what happened, in a sentence")
 
 

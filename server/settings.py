@@ -44,6 +44,10 @@ class Settings:
     # killed (the simulated car stops with it; the real car's VESC brakes on its own firmware
     # command timeout), its trial ends as ``error`` and a new worker starts (docs/reliability.md).
     worker_hang_timeout_s: float = 0.4  # PREDNAV_WORKER_HANG_TIMEOUT_S
+    # The allowed silence in a trial's set-up (dispatched, its loop not ticked yet: the car at rest),
+    # where one C call may hold the GIL, and so the heartbeat, for longer (server/hang_watch.py);
+    # never less than worker_hang_timeout_s.
+    worker_setup_timeout_s: float = 5.0  # PREDNAV_WORKER_SETUP_TIMEOUT_S
     # Bytes kept in home/.reserve and released when a write finds the disk full, so that the
     # results in hand can still be recorded with their cause (0: none). docs/reliability.md
     storage_reserve_bytes: int = 4 * 1024 * 1024
@@ -84,6 +88,9 @@ class Settings:
         if not 0.05 <= self.worker_hang_timeout_s <= 30:
             raise ConfigError("Settings.worker_hang_timeout_s (PREDNAV_WORKER_HANG_TIMEOUT_S) must be in "
                               f"[0.05, 30] s, got {self.worker_hang_timeout_s}")
+        if not 0.05 <= self.worker_setup_timeout_s <= 600:
+            raise ConfigError("Settings.worker_setup_timeout_s (PREDNAV_WORKER_SETUP_TIMEOUT_S) must be in "
+                              f"[0.05, 600] s, got {self.worker_setup_timeout_s}")
         if self.storage_reserve_bytes < 0:
             raise ConfigError(f"Settings.storage_reserve_bytes must be >= 0, got {self.storage_reserve_bytes}")
         if self.token is not None and len(self.token) < MIN_TOKEN_CHARS:
@@ -108,6 +115,7 @@ class Settings:
                   "MISSIONS_DIR": ("missions_dir", Path), "V_MAX_CEILING": ("v_max_ceiling", float),
                   "HARDWARE_CONFIG": ("hardware_config", Path), "VESC_PORT": ("vesc_port", str),
                   "WORKER_HANG_TIMEOUT_S": ("worker_hang_timeout_s", float), "VISER_HOST": ("viser_host", str),
+                  "WORKER_SETUP_TIMEOUT_S": ("worker_setup_timeout_s", float),
                   "STATUS_RATE_PER_S": ("status_rate_per_s", float)}
         for key, value in env.items():
             if not key.startswith(ENV_PREFIX):

@@ -10,7 +10,8 @@ starts, and the running trial brakes at its next 50 Hz tick. The latch is stored
 a server that crashed latched comes up latched, its queue held.
 
 Faults (docs/reliability.md): a worker that sends nothing (its ``Heartbeat`` included) for
-``Settings.worker_hang_timeout_s`` is hung: it is killed, its trial ends as ``error`` with the
+``Settings.worker_hang_timeout_s`` is hung (``Settings.worker_setup_timeout_s`` in a trial's set-up,
+while the car is at rest: server.hang_watch): it is killed, its trial ends as ``error`` with the
 reason, and a new one starts. A result that cannot be recorded (full disk) is kept in memory and
 retried, the queue held meanwhile (the storage reserve is released to make room); a clear that
 cannot be stored is refused. ``stop()`` drains: nothing new starts, the running trial ends as
@@ -49,6 +50,7 @@ from typing import Any
 from sqlalchemy import func, insert, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.hang_watch import Hang, HangWatch
 from server.hub import Hub
 from server.messages import (
     Ack,
@@ -187,7 +189,7 @@ class Supervisor:
         self._fails = 0
         self._draining = False
         self._armed = False  # the hang watchdog runs (from the worker's Ready until it dies)
-        self._seen = time.monotonic()  # when the supervisor last read anything from the worker
+        self._watch = self._new_watch()  # the hang watchdog: the last message read, the trial in set-up
         self._hung: str | None = None  # why the current worker was declared hung, until a new one is ready
         self.hangs = 0
         self.last_fault: dict[str, Any] | None = None  # the latest worker fault, for health and status
@@ -240,6 +242,11 @@ class Supervisor:
             channel.engage()
         return channel
 
+    def _new_watch(self) -> HangWatch:
+        s = self.settings
+        return HangWatch(s.worker_hang_timeout_s, max(s.worker_setup_timeout_s, s.worker_hang_timeout_s),
+                         seen=time.monotonic())
+
     def _spawn(self) -> None:
         from server.worker import worker_main
 
@@ -247,6 +254,7 @@ class Supervisor:
             self._channel = self._new_channel()
         self._commands, self._events = self._ctx.Queue(), self._ctx.Queue()
         self._ready = self._armed = False
+        self._watch = self._new_watch()
         heartbeat_s = self.settings.worker_hang_timeout_s / HEARTBEATS_PER_TIMEOUT
         self._proc = self._ctx.Process(target=worker_main, args=(self._commands, self._events,
                                                                  logging.getLogger().getEffectiveLevel()),
@@ -345,7 +353,7 @@ class Supervisor:
     def status(self) -> dict[str, Any]:
         with self._lock:
             cur, live = self._current, dict(self._live)
-        age = round(time.monotonic() - self._seen, 3) if self._armed else None
+        age = round(time.monotonic() - self._watch.seen, 3) if self._armed else None
         return {
             "state": "running" if cur is not None else "idle", "estop": self._estop,
             "trial_id": cur.trial_id if cur else None, "vehicle": cur.vehicle if cur else None,
@@ -471,7 +479,7 @@ class Supervisor:
                 except queue.Empty:
                     msg = None
                 if msg is not None:
-                    self._seen = time.monotonic()
+                    self._watch.heard(time.monotonic())
                     self._handle(msg)
                 alive = self._proc.is_alive()
                 if self._draining and not alive:
@@ -480,11 +488,10 @@ class Supervisor:
                 if not alive and not self._stopping.is_set():
                     self._worker_died()
                     continue
-                silent_s = time.monotonic() - self._seen
-                if (msg is None and self._armed and not self._draining
-                        and silent_s > self.settings.worker_hang_timeout_s):
-                    self._worker_hung(silent_s)
-                    continue
+                if msg is None and self._armed and not self._draining:
+                    if (hang := self._watch.check(time.monotonic(), self._first_tick())) is not None:
+                        self._worker_hung(hang)
+                        continue
                 now = time.monotonic()
                 if self._wake.is_set() or now - last_poll > QUEUE_POLL_S:
                     self._wake.clear()
@@ -495,10 +502,15 @@ class Supervisor:
                 log.exception("supervisor loop error")
                 time.sleep(POLL_S)
 
+    def _first_tick(self) -> float | None:
+        """When the dispatched trial's loop first ticked (server.safety_channel), None before."""
+        trial_id = self._watch.trial_id
+        return None if trial_id is None else self._channel.first_tick(trial_id)
+
     def _handle(self, msg: object) -> None:
         match msg:
             case Heartbeat():
-                pass  # its arrival is what counts (``_seen``)
+                pass  # its arrival is what counts (HangWatch.heard)
             case Ready(pid=pid):
                 self._ready, self._fails, self._armed, self._hung = True, 0, True, None
                 self.worker_pid = pid
@@ -565,6 +577,7 @@ class Supervisor:
             run, start = job
             with self._lock:
                 self._current, self._live = run, {}
+            self._watch.dispatched(run.trial_id)
             self._changed()
             self._commands.put(start)
         log.info("trial %d started (%s, pace %g)", run.trial_id, run.prediction, run.pace)
@@ -600,6 +613,8 @@ class Supervisor:
         with self._lock:
             if self._current is not None and self._current.trial_id == result.trial_id:
                 self._current, self._live = None, {}
+        if self._watch.trial_id == result.trial_id:
+            self._watch.ended()
         self._changed()
         if not self._record(result):
             self._unrecorded[result.trial_id] = result
@@ -659,19 +674,21 @@ class Supervisor:
 
     # ------------------------------------------------------------------ worker faults
 
-    def _worker_hung(self, silent_s: float) -> None:
-        """No message for the hang timeout: kill the worker (the simulated car stops with it; on the
-        real car its serial commands stop and the VESC's firmware timeout brakes), then restart it."""
-        pid = self.worker_pid
-        reason = (f"the worker process {pid} sent nothing for {silent_s:.2f} s (hang timeout "
-                  f"{self.settings.worker_hang_timeout_s:g} s)")
+    def _worker_hung(self, hang: Hang) -> None:
+        """No message for the allowed silence (server.hang_watch): kill the worker (the simulated car
+        stops with it; on the real car its serial commands stop and the VESC's firmware timeout
+        brakes), then restart it."""
+        pid, silent_s = self.worker_pid, hang.silent_s
+        bound = "set-up timeout" if hang.phase == "setup" else "hang timeout"
+        reason = (f"the worker process {pid} sent nothing for {silent_s:.2f} s ({bound} {hang.allowed_s:g} s"
+                  f"{', in the trial set-up: the car had not moved' if hang.phase == 'setup' else ''})")
         self._hung, self._ready, self._armed = reason, False, False
         self.hangs += 1
         self.replies.cancel_all()  # waiting requests answer now: the worker is not answering
         self._changed()
         self._proc.kill()
         self.last_fault = {"kind": "hung", "at": time.time(), "pid": pid, "silent_s": round(silent_s, 3),
-                           "detail": reason + "; it was killed and restarted"}
+                           "phase": hang.phase, "detail": reason + "; it was killed and restarted"}
         self._changed()
         self._proc.join(2.0)
         log.error("%s: declared hung, killed", reason)

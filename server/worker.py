@@ -10,7 +10,12 @@ on the car (server/hardware.py, wall clock); End finishes such a trial for the o
 is logged and answered with an ErrorReply.
 
 A heartbeat thread sends ``Heartbeat`` every ``heartbeat_s``: the supervisor kills a worker that
-has sent nothing for ``Settings.worker_hang_timeout_s`` (a stopped or wedged process). The worker
+has sent nothing for ``Settings.worker_hang_timeout_s`` (a stopped process, or one wedged in a C call
+that holds the GIL; a main thread looping in Python lets the heartbeat run: in the simulator the car
+then stands still, on the car the VESC ``Watchdog`` brakes). Before ``Ready`` the worker runs one
+short warm-up trial (``warm_up``): what a first trial would load with the GIL held (torch's
+libraries: one call of ~0.7 s on a loaded machine) is loaded while no watchdog runs and no car
+waits, so a healthy worker's heartbeat does not stall for that long afterwards. The worker
 ignores SIGINT and SIGTERM: a Ctrl-C or a group SIGTERM reaches the server, which drains the queue
 and stops the worker with ``Stop`` so that its trial is recorded, not lost.
 
@@ -67,6 +72,9 @@ MAP_PERIOD_S = 1.0  # maps go out at most this often (wall clock)
 PATH_POINTS = 60  # the smoothed path is decimated to at most this many points
 PARENT_POLL_S = 0.25  # how often the command thread looks whether the server process still lives
 HEARTBEAT_S = 0.05  # default period of the heartbeat (the supervisor passes its own)
+# The warm-up trial: a learned prediction mode (torch), the planner's compiled kernels (numba) and
+# the DT solver (CasADi), on the smallest world; no log, no controls.
+WARM_UP = {"world": {"generator": "straight", "seed": 1}, "prediction": "zero-shot", "timeout_s": 0.5}
 
 
 class WorkerControls(Controls):
@@ -273,6 +281,23 @@ def _heartbeat_thread(events: Outbox, period_s: float) -> None:
         time.sleep(period_s)
 
 
+def warm_up(home: Path) -> float:
+    """Run the warm-up trial (WARM_UP); its wall time [s]. A failure is logged, not fatal: the first
+    trial then loads what it needs, inside the set-up bound (server.hang_watch)."""
+    from server.specs import spec_from_dict
+    from stack.runtime.trial import run_trial
+
+    t0 = time.perf_counter()
+    try:
+        run_trial(spec_from_dict(WARM_UP), home=home)
+    except Exception as exc:  # e.g. a package without the shipped model
+        log.warning("the warm-up trial failed (%s: %s); the first trial loads what it needs",
+                    type(exc).__name__, exc)
+    wall_s = time.perf_counter() - t0
+    log.info("warm-up trial: %.2f s", wall_s)
+    return wall_s
+
+
 def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, home: Path,
                 heartbeat_s: float = HEARTBEAT_S, channel: SafetyChannel | None = None) -> None:
     """Entry point of the worker process (spawned by the supervisor); ``home`` is the server's data
@@ -284,6 +309,7 @@ def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, ho
     from server.specs import spec_from_dict
     from stack.runtime.trial import run_trial  # the heavy import happens before Ready
 
+    warm_up(home)
     jobs: Jobs = queue.Queue()
     state = _State(channel)
     threading.Thread(target=_command_thread, args=(commands, events, jobs, state), daemon=True,

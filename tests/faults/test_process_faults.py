@@ -1,5 +1,6 @@
 """Process faults against a real server on 127.0.0.1 (``prednav serve --home``): kill -9 of the
-server and of the worker, SIGSTOP of the worker (the hang watchdog) and SIGTERM with a queue.
+server and of the worker, SIGSTOP of the worker while it drives and in a trial's set-up (the hang
+watchdog) and SIGTERM with a queue.
 Each ends with no committed row lost, no trial left ``running`` and the e-stop latch as the
 operator last set it (fault_helpers.check_invariants); docs/reliability.md states the promises."""
 
@@ -10,6 +11,7 @@ import signal
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fault_helpers import (
@@ -100,6 +102,7 @@ def test_sigstop_worker_is_detected_killed_and_its_trial_ends_as_error(srv: Live
                           "the fault in /api/health")
         fault = health["worker"]["last_fault"]
         assert fault["kind"] == "hung" and fault["pid"] == pid and "sent nothing" in fault["detail"], health
+        assert fault["phase"] == "driving" and "hang timeout 0.4 s" in fault["detail"], fault  # not the set-up bound
         kill_after_s = fault["at"] - t0
         print(f"SIGSTOP -> worker killed (the simulated car stopped) after {kill_after_s * 1e3:.0f} ms "
               f"(silent {fault['silent_s']:.3f} s)")
@@ -116,6 +119,61 @@ def test_sigstop_worker_is_detected_killed_and_its_trial_ends_as_error(srv: Live
         if alive(pid):
             os.kill(pid, signal.SIGCONT)
     check_invariants(srv.home / "prednav.sqlite", before, estop=True, api_estop=srv.status()["estop"])
+
+
+SETUP_BOUND_S = 3.0  # PREDNAV_WORKER_SETUP_TIMEOUT_S here (5 s by default): a shorter test
+SLOW_SETUP = {"world": "csail@2", "prediction": "zero-shot", "timeout_s": 60.0, "realtime": True}  # set-up ~0.5-1.5 s
+
+
+@pytest.fixture
+def srv_setup(tmp_path: Path) -> Iterator[LiveServer]:
+    server = LiveServer(tmp_path / "home", env={"PREDNAV_WORKER_SETUP_TIMEOUT_S": str(SETUP_BOUND_S)}).start()
+    yield server
+    server.close()
+
+
+def stop_a_trial_early(srv: LiveServer) -> tuple[dict[str, Any], dict[str, Any], float]:
+    """SIGSTOP the worker as soon as a slow-to-set-up trial is dispatched; (the fault, the trial, when
+    it was stopped), once a new worker is ready."""
+    pid = srv.worker()["pid"]
+    tid = srv.post_trial(**SLOW_SETUP)
+    wait_for(lambda: srv.status()["trial_id"] == tid, 30, f"trial {tid} dispatched", 0.01)
+    t0 = time.time()
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        wait_for(lambda: not alive(pid), SETUP_BOUND_S + 10, "the stopped worker killed")
+        fault = wait_for(lambda: (f := srv.worker()["last_fault"]) and f["pid"] == pid and f, 10,
+                         "the fault in /api/health")
+    finally:
+        if alive(pid):
+            os.kill(pid, signal.SIGCONT)
+    t = srv.wait_done(tid, 20)
+    assert t["automatic_outcome"] == "error" and "declared hung" in t["message"], t
+    wait_for(lambda: (x := srv.worker())["ready"] and x["pid"] != pid, 90, "a new worker")
+    return fault, t, t0
+
+
+def test_sigstop_in_a_trials_set_up_is_caught_at_the_set_up_bound(srv_setup: LiveServer) -> None:
+    """Between a trial's dispatch and its loop's first tick (the car at rest) the worker may be silent
+    for the set-up bound, no longer: stopped there, it is killed at that bound and its trial ends as
+    ``error`` saying the car had not moved. The stop must land in set-up (a map world and a learned
+    model make it last); an attempt whose stop landed after the first tick is repeated."""
+    srv = srv_setup
+    before = committed_rows(srv.home / "prednav.sqlite")
+    for attempt in range(3):
+        fault, t, t0 = stop_a_trial_early(srv)
+        if fault["phase"] == "setup":
+            break
+        print(f"attempt {attempt + 1}: the stop landed after the first tick ({fault['phase']}); once more")
+    else:
+        pytest.fail("no stop landed in a trial's set-up in 3 attempts")
+    kill_after_s = fault["at"] - t0
+    print(f"SIGSTOP in set-up -> worker killed after {kill_after_s * 1e3:.0f} ms (silent {fault['silent_s']:.3f} s, "
+          f"set-up bound {SETUP_BOUND_S:g} s)")
+    assert fault["silent_s"] > SETUP_BOUND_S, fault  # the set-up bound applied, not the 0.4 s hang timeout
+    assert "the car had not moved" in t["message"] and "set-up timeout" in fault["detail"], (t, fault)
+    assert kill_after_s < SETUP_BOUND_S + BRAKE_BOUND_S, f"set-up hang detected only after {kill_after_s:.2f} s"
+    check_invariants(srv.home / "prednav.sqlite", before, estop=False, api_estop=srv.status()["estop"])
 
 
 def test_sigterm_interrupts_the_running_trial_and_keeps_the_queue(srv: LiveServer) -> None:

@@ -30,10 +30,17 @@ def test_environment_and_flags(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("env", "match"), [({"PREDNAV_PORT": "http"}, "PREDNAV_PORT='http': expected int"),
                                             ({"PREDNAV_PORT": "70000"}, "Settings.port"),
-                                            ({"PREDNAV_TOKEN": "short"}, "at least 16 characters")])
+                                            ({"PREDNAV_TOKEN": "short"}, "at least 16 characters"),
+                                            ({"PREDNAV_WORKER_SETUP_TIMEOUT_S": "0"}, "WORKER_SETUP_TIMEOUT_S")])
 def test_bad_settings_name_the_variable(env: dict[str, str], match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         Settings.from_env(env)
+
+
+def test_the_watchdogs_bounds_come_from_the_environment() -> None:
+    s = Settings.from_env({"PREDNAV_WORKER_HANG_TIMEOUT_S": "0.3", "PREDNAV_WORKER_SETUP_TIMEOUT_S": "8"})
+    assert (s.worker_hang_timeout_s, s.worker_setup_timeout_s) == (0.3, 8.0)
+    assert (Settings().worker_hang_timeout_s, Settings().worker_setup_timeout_s) == (0.4, 5.0)
 
 
 def test_token_generated_once_into_the_data_dir(tmp_path: Path) -> None:
