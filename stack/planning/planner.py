@@ -9,6 +9,11 @@ The clearance field covers the planning map cropped to the robot-goal box plus
 ``ClearanceConfig.window_margin_m``, so its cost does not grow with the explored map; beyond the
 field, space counts as unknown (free when ``unknown_is_free``). RRT samples that box plus
 ``RRTConfig.bounds_margin_m``.
+
+Deviations (README): whenever last cycle's path is no longer clear to the goal, the centred grid
+route (``guide.py``) is RRT's warm start, so RRT returns it and searches only where the grid has
+no route; the prune keeps the route's clearance up to ``ClearanceConfig.prefer_m``; with budget
+latency RRT has no wall-clock cap (``PlannerConfig.iteration_capped``).
 """
 
 from __future__ import annotations
