@@ -5,6 +5,7 @@ its swept footprint clear of the walls all the way; boxed in, it finds nothing."
 import math
 
 import numpy as np
+from kinematic_follow import follow
 
 from stack.control.manoeuvre import plan_manoeuvre
 from stack.control.recovery import Arc, Recovery, footprint_points
@@ -24,24 +25,13 @@ def _dead_end(width_m: float) -> DistanceField:
 
 
 def _drive(rec: Recovery, state: State, field: DistanceField) -> tuple[State, float]:
-    """Follow the manoeuvre with ideal kinematics at 50 Hz; the end state and the least
-    footprint clearance on the way."""
-    least, t = math.inf, 0.0
-    for _ in range(20000):
-        cmd = rec.command(state, t)
-        if cmd is None:
-            break
-        v = 0.0 if cmd.brake else cmd.speed_mps
-        x, y, th = state.x, state.y, state.theta
-        for _ in range(4):
-            x += v * math.cos(th) * 0.005
-            y += v * math.sin(th) * 0.005
-            th += v * math.tan(cmd.steering_rad) / VC.wheelbase_m * 0.005
-        state = State(x, y, v, th, cmd.steering_rad)
-        fp = footprint_points(VC, np.array([x]), np.array([y]), np.array([th]))
-        least = min(least, float(field.at(fp.reshape(-1, 2)).min()))
-        t += 0.02
-    return state, least
+    """Follow the manoeuvre with ideal kinematics; the end state and the least footprint
+    clearance on the way."""
+    states = follow(rec, state, 0.0, VC.wheelbase_m, steps=20000)
+    least = min(float(field.at(footprint_points(VC, np.array([s.x]), np.array([s.y]),
+                                                np.array([s.theta])).reshape(-1, 2)).min())
+                for s in states[1:])
+    return states[-1], least
 
 
 def test_turns_around_in_a_dead_end_and_ends_on_the_path() -> None:

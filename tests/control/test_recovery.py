@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from kinematic_follow import follow
 
 from stack.control.recovery import Recovery, arc, footprint_points
 from stack.core import FREE, OCCUPIED, DistanceField, OccupancyGrid, Pose2D, State, wrap_angle
@@ -24,23 +25,10 @@ def _hall() -> np.ndarray:
     return data
 
 
-def _drive(rec: Recovery, state: State, t: float, steps: int = 2000) -> tuple[State, float, list[float]]:
-    """Follow the manoeuvre with ideal kinematics (speed and steering as commanded) at 50 Hz."""
-    speeds = []
-    for _ in range(steps):
-        cmd = rec.command(state, t)
-        if cmd is None:
-            break
-        v = 0.0 if cmd.brake else cmd.speed_mps
-        speeds.append(v)
-        x, y, th = state.x, state.y, state.theta
-        for _ in range(4):
-            x += v * math.cos(th) * 0.005
-            y += v * math.sin(th) * 0.005
-            th += v * math.tan(cmd.steering_rad) / VC.wheelbase_m * 0.005
-        state = State(x, y, v, th, cmd.steering_rad)
-        t += 0.02
-    return state, t, speeds
+def _drive(rec: Recovery, state: State, t: float) -> tuple[State, list[float]]:
+    """The end state and the commanded speeds of the manoeuvre, followed with ideal kinematics."""
+    states = follow(rec, state, t, VC.wheelbase_m)
+    return states[-1], [s.v for s in states[1:]]
 
 
 def test_arc_backs_along_the_heading_and_turns_the_way_the_wheels_say() -> None:
@@ -87,7 +75,7 @@ def test_one_reverse_arc_turns_the_wheels_first_and_ends_after_its_length() -> N
     rec = Recovery(cfg, VC)
     start = State(0.0, 0.0, 0.0, 0.0, 0.0)
     assert rec.start(_field(_hall()), start, 0.0, towards_xy=(3.0, 0.5)) and rec.active
-    end, _, speeds = _drive(rec, start, 0.0)
+    end, speeds = _drive(rec, start, 0.0)
     assert not rec.active
     assert min(speeds) == pytest.approx(-cfg.speed_mps) and max(speeds) <= 0.0  # backwards only
     assert math.hypot(end.x, end.y) == pytest.approx(cfg.distance_m, abs=0.05)
@@ -102,7 +90,7 @@ def test_k_turn_in_a_narrow_dead_end_faces_the_way_out() -> None:
     start = State(0.3, 0.0, 0.0, 0.0, 0.0)  # front bumper 0.26 m short of the end wall
     rec = Recovery(cfg, VC)
     assert rec.start(field, start, 0.0, towards_xy=(-3.0, 0.0))
-    end, _, speeds = _drive(rec, start, 0.0)
+    end, speeds = _drive(rec, start, 0.0)
     assert min(speeds) < 0.0 < max(speeds)  # both directions: a K-turn
     assert abs(wrap_angle(math.pi - end.theta)) <= cfg.heading_tolerance_rad + 1e-6
     assert field.at(footprint_points(VC, np.array([end.x]), np.array([end.y]),
