@@ -50,8 +50,8 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
     local = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)  # (n_y * n_x, 2) in the field's frame
     centres = f.origin.transform(local)
     valid = checker.valid_many(centres).reshape(n_y, n_x)
-    clear = checker.clearance_many(centres).reshape(n_y, n_x)
     centred = prefer_m > checker.radius_m and weight > 0
+    clear = checker.clearance_many(centres).reshape(n_y, n_x) if centred else None
     s = _snap(centres, valid, start_xy, cell_m)
     g = _snap(centres, valid, goal_xy, cell_m)
     if s is None or g is None:
@@ -69,7 +69,7 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
         rows.append(a[ok])
         cols.append(b[ok])
         step = math.hypot(dr * extent[1] / n_y, dc * extent[0] / n_x)
-        if centred:
+        if clear is not None:
             c = np.minimum(clear[r0:r1, c0:c1], clear[r0 + dr:r1 + dr, c0 + dc:c1 + dc])[ok]
             weights.append(step * (1.0 + weight * np.maximum(prefer_m - c, 0.0) / prefer_m))
         else:
@@ -85,8 +85,10 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
         chain.append(int(pred[chain[-1]]))
     route = cells[np.array(chain[::-1])]
     pts = centres[route]
-    ends = [checker.clearance_at(float(p[0]), float(p[1])) for p in (start_xy, goal_xy)]
-    room = np.concatenate([[ends[0]], clear.ravel()[route], [ends[1]]]) if centred else None
+    room = None
+    if clear is not None:  # the clearance along the route, start and goal included
+        ends = [checker.clearance_at(float(p[0]), float(p[1])) for p in (start_xy, goal_xy)]
+        room = np.concatenate([[ends[0]], clear.ravel()[route], [ends[1]]])
     path = _simplify(np.vstack([np.asarray(start_xy, dtype=np.float64), pts, np.asarray(goal_xy, dtype=np.float64)]),
                      checker, room, prefer_m)
     for a, b in zip(path[:-1], path[1:], strict=True):

@@ -198,7 +198,6 @@ class ControlCycle:
                     return move
         return DriveCommand(0.0, command.steering_rad, brake=True)
 
-
     def _recovery_field(self, state: State) -> DistanceField:
         """Clearance for choosing manoeuvres: the latest planning map around the car with unknown
         space as an obstacle. Planning counts unknown as free (the paper's optimism); a slow
