@@ -23,7 +23,6 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import queue
 import random
 import signal
 import subprocess
@@ -68,21 +67,18 @@ def _pct(xs: list[float]) -> dict[str, float | int | None]:
             "max": round(float(a.max()), 2)}
 
 
-def _estopper(url: str, auth: dict[str, str], every_s: float, seed: int, box: Any) -> None:
+def _estopper(url: str, auth: dict[str, str], every_s: float, seed: int, stop: Any, box: Any) -> None:
     """The e-stop client, in its own process: engage at random, clear 0.1-0.3 s later, until told
-    to stop through ``box`` (a queue), then put back what it measured."""
+    to stop through ``stop`` (an event), then put what it measured into ``box`` (a queue)."""
     rng = random.Random(seed)
     http_s: list[float] = []
+    by_kind: dict[str, list[float]] = {}
     ack_s: list[float] = []
     kinds: Counter[str] = Counter()
     errors: Counter[str] = Counter()
 
     def stopped(wait_s: float) -> bool:
-        try:
-            box.get(timeout=wait_s)
-            return True
-        except queue.Empty:
-            return False
+        return bool(stop.wait(wait_s))
 
     with httpx.Client(base_url=url, timeout=10) as c:
         while not stopped(rng.expovariate(1.0 / every_s)):
@@ -91,16 +87,18 @@ def _estopper(url: str, auth: dict[str, str], every_s: float, seed: int, box: An
                 r = c.post("/api/estop", headers=auth)
                 http_s.append(time.perf_counter() - t)
                 body = r.json()
-                kinds["not driving yet" if body.get("detail") == NOT_DRIVING else "acknowledged" if
-                      body.get("acknowledged") else "no trial running" if body.get("trial_id") is None else
-                      "not acknowledged"] += 1
+                kind = ("not driving yet" if body.get("detail") == NOT_DRIVING else "acknowledged" if
+                        body.get("acknowledged") else "no trial running" if body.get("trial_id") is None else
+                        "not acknowledged")
+                kinds[kind] += 1
+                by_kind.setdefault(kind, []).append(http_s[-1])
                 if body.get("latency_ms") is not None and body.get("detail") != NOT_DRIVING:
                     ack_s.append(body["latency_ms"] / 1e3)
                 time.sleep(rng.uniform(0.1, 0.3))
                 c.post("/api/estop/clear", headers=auth).raise_for_status()
             except httpx.HTTPError as exc:
                 errors[f"estop: {type(exc).__name__}"] += 1
-    box.put({"http_s": http_s, "ack_s": ack_s, "kinds": dict(kinds), "errors": dict(errors)})
+    box.put({"http_s": http_s, "by_kind": by_kind, "ack_s": ack_s, "kinds": dict(kinds), "errors": dict(errors)})
 
 
 class Soak:
@@ -110,6 +108,7 @@ class Soak:
         self.status_s: list[float] = []
         self.status_codes = Counter[int]()
         self.estop_http_s: list[float] = []
+        self.estop_http_by_kind: dict[str, list[float]] = {}
         self.estop_ack_s: list[float] = []
         self.estops = Counter[str]()
         self.samples: list[dict[str, Any]] = []
@@ -150,8 +149,10 @@ class Soak:
             t.start()
         ctx = mp.get_context("spawn")
         estops: Any = ctx.Queue()
+        estops_stop: Any = ctx.Event()
         estopper = ctx.Process(target=_estopper, args=(self.url, self.auth, self.args.estop_every_s,
-                                                       self.args.seed, estops), daemon=True)
+                                                       self.args.seed, estops_stop, estops),
+                                 daemon=True)
         estopper.start()
         submitted: list[int] = []
         pending: set[int] = set()
@@ -181,10 +182,11 @@ class Soak:
             self.stop.set()
             for t in threads:
                 t.join(5)
-            estops.put(None)  # the e-stop client's stop signal; it answers with what it measured
+            estops_stop.set()  # the e-stop client stops; it answers with what it measured
             got = estops.get(timeout=30)
             estopper.join(5)
             self.estop_http_s, self.estop_ack_s = got["http_s"], got["ack_s"]
+            self.estop_http_by_kind = got["by_kind"]
             self.estops.update(got["kinds"])
             self.errors.update(got["errors"])
             c.post("/api/estop/clear", headers=self.auth)
@@ -205,6 +207,7 @@ class Soak:
                 "trials_per_s": round(self.done / wall, 2), "pollers": self.args.pollers,
                 "poll_hz": self.args.poll_hz, "status_codes": {str(k): v for k, v in self.status_codes.items()},
                 "status_ms": _pct(self.status_s), "estop_http_ms": _pct(self.estop_http_s),
+                "estop_http_ms_by_kind": {k: _pct(v) for k, v in sorted(self.estop_http_by_kind.items())},
                 "estop_ack_ms": _pct(self.estop_ack_s), "estops": dict(self.estops), "errors": dict(self.errors),
                 "server_rss_mb": {"first": rss[0] if rss else None, "last": rss[-1] if rss else None,
                                   "max": max(rss) if rss else None},

@@ -17,6 +17,14 @@ Words (float64, guarded by one process-shared lock so that a word pair is never 
                  bound (server.hang_watch)
     ACK_GEN      the engagement the worker last acknowledged
     ACK_T, ACK_SPEED, ACK_WALL   the acknowledging tick: trial time [s], speed [m/s], time.time()
+    ENDED        the trial whose loop last ended (-1: none): it commands nothing more, so an
+                 e-stop then has no tick to wait for (the loop's end braked: SimPlatform.close,
+                 OnboardPlatform.close)
+
+The worker does not wait for a tick either where its platform can brake at once
+(Controls.brake_now, the simulator): a thread there sleeps on ``wake`` (a semaphore that each
+engagement releases), brakes, and acknowledges (``acknowledge``); the first of it and the tick to
+read an engagement acknowledges it.
 
 The server side never waits long for the lock: a worker stopped (SIGSTOP) or killed while it held
 it (for the microseconds of a tick's read) would otherwise block the e-stop route, on the event
@@ -37,8 +45,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-ENGAGED, GENERATION, TRIAL, TICKED, ACK_GEN, ACK_T, ACK_SPEED, ACK_WALL = range(8)
-WORDS = 8
+ENGAGED, GENERATION, TRIAL, TICKED, ACK_GEN, ACK_T, ACK_SPEED, ACK_WALL, ENDED = range(9)
+WORDS = 9
 SERVER_LOCK_WAIT_S = 0.005  # the longest the server side waits for the lock before going on without it
 
 
@@ -57,8 +65,9 @@ class SafetyChannel:
 
     def __init__(self, ctx: Any) -> None:
         self._lock = ctx.Lock()
+        self._wake = ctx.Semaphore(0)  # released at each engagement (the worker's brake thread waits on it)
         self._words = ctx.RawArray("d", WORDS)
-        self._words[TRIAL] = -1.0
+        self._words[TRIAL] = self._words[ENDED] = -1.0
 
     # ------------------------------------------------------------------ server side
 
@@ -78,16 +87,19 @@ class SafetyChannel:
             w = self._words
             w[GENERATION] += 1.0
             w[ENGAGED] = 1.0
-            return int(w[GENERATION])
+            gen = int(w[GENERATION])
+        self._wake.release()
+        return gen
 
     def release(self) -> None:
         with self._server_lock():
             self._words[ENGAGED] = 0.0
 
-    def loop_state(self) -> tuple[int, bool]:
-        """(the trial the worker's loop runs, whether it has ticked)."""
+    def loop_state(self) -> tuple[int, bool, bool]:
+        """(the trial the worker's loop runs or ran last, whether it has ticked, whether it ended)."""
         with self._server_lock():
-            return int(self._words[TRIAL]), bool(self._words[TICKED])
+            w = self._words
+            return int(w[TRIAL]), bool(w[TICKED]), int(w[ENDED]) == int(w[TRIAL]) >= 0
 
     def ack(self, generation: int) -> BrakeAck | None:
         """The acknowledgement of ``generation`` (or of a later engagement), if a tick wrote one."""
@@ -115,6 +127,33 @@ class SafetyChannel:
         """A trial's loop is about to run: it has not ticked yet."""
         with self._lock:
             self._words[TRIAL], self._words[TICKED] = float(trial_id), 0.0
+
+    def end_trial(self, trial_id: int) -> None:
+        """A trial's loop returned (or raised): it sends no more commands."""
+        with self._lock:
+            self._words[ENDED] = float(trial_id)
+
+    def wait_engaged(self, timeout_s: float) -> bool:
+        """Sleep (without the GIL) until an engagement or ``timeout_s``; True when woken by one."""
+        return bool(self._wake.acquire(True, timeout_s))
+
+    def unacknowledged(self) -> int | None:
+        """The engagement in force that no one has acknowledged yet, or None."""
+        with self._lock:
+            w = self._words
+            gen = int(w[GENERATION])
+            return gen if w[ENGAGED] and int(w[ACK_GEN]) < gen else None
+
+    def acknowledge(self, generation: int, t_s: float, speed_mps: float) -> bool:
+        """Acknowledge ``generation`` once the brake is commanded (after it, not before); False when
+        it was already acknowledged (by the tick) or released meanwhile."""
+        with self._lock:
+            w = self._words
+            if not w[ENGAGED] or int(w[ACK_GEN]) >= generation:
+                return False
+            w[ACK_T], w[ACK_SPEED], w[ACK_WALL] = t_s, speed_mps, time.time()
+            w[ACK_GEN] = float(generation)
+            return True
 
     def read_at_tick(self, t_s: float, speed_mps: float) -> tuple[bool, int | None]:
         """Called by the tracking tick before it commands: (engaged, the generation it is the first

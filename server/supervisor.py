@@ -89,6 +89,7 @@ MIN_FREE_BYTES = 1 << 20  # storage is healthy again only with this much free (b
 HEARTBEATS_PER_TIMEOUT = 8  # the worker's heartbeat period is the hang timeout over this
 ESTOP_ACK_POLL_S = 0.001  # how often an e-stop answer looks for the brake tick's acknowledgement
 NOT_DRIVING = "the trial had not started driving (its loop has not ticked): its first tick brakes"
+LOOP_ENDED = "the trial's loop had ended: it braked at its end and commands nothing more"
 SHUTDOWN_MESSAGE = "the server shut down while this trial ran; it was stopped and its log up to then is kept"
 
 
@@ -410,10 +411,13 @@ class Supervisor:
             return {**base, "trial_id": None}
         if (why := self.unavailable()) is not None or self._proc is None:
             return {**base, "trial_id": cur.trial_id, "detail": why or "no worker"}
-        loop_trial, ticked = self._channel.loop_state()
+        loop_trial, ticked, ended = self._channel.loop_state()
         if loop_trial != cur.trial_id or not ticked:  # at rest: nothing was commanded yet, the first tick brakes
             return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True, "speed_mps": 0.0,
                     "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": NOT_DRIVING}
+        if ended:  # between the loop's end and its result: no tick will come, the end braked
+            return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True,
+                    "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": LOOP_ENDED}
         deadline = sent + self.settings.estop_ack_timeout_s
         while (ack := self._channel.ack(generation)) is None:
             if time.time() >= deadline or self.unavailable() is not None:

@@ -109,6 +109,20 @@ class WorkerControls(Controls):
         self._unacked = bool(value)
         self._estop = bool(value)
 
+    def brake_from_latch(self) -> bool:
+        """Brake at once through the platform (Controls.brake_now) when the shared latch holds an
+        engagement no one has acknowledged, then acknowledge it; True when this did. Without such
+        a platform (the real car, whose watchdog brakes through the VESC; a trial still setting up)
+        the loop's next tick brakes and acknowledges."""
+        brake = self.brake_now
+        if self._channel is None or brake is None or (gen := self._channel.unacknowledged()) is None:
+            return False
+        t_s, speed = brake()
+        if not self._channel.acknowledge(gen, t_s, speed):
+            return False
+        self._on_brake()
+        return True
+
 
 def _r(x: float, nd: int = 3) -> float:
     return round(float(x), nd)
@@ -274,6 +288,28 @@ def _command_thread(commands: Any, events: Outbox, jobs: Jobs, state: _State) ->
             events.put(reply)
 
 
+def _loop_ended(state: _State, trial: _Trial) -> None:
+    """Tell the e-stop route that this trial's loop sends nothing more (SafetyChannel.end_trial)."""
+    if state.channel is not None:
+        state.channel.end_trial(trial.id)
+
+
+def _brake_thread(state: _State) -> None:
+    """Brakes the running trial's car as soon as the latch engages (WorkerControls.brake_from_latch):
+    it sleeps on the channel's semaphore, not on the GIL, and needs it only to brake."""
+    channel = state.channel
+    if channel is None:
+        return
+    while True:
+        channel.wait_engaged(PARENT_POLL_S)
+        trial = state.trial
+        if trial is not None:
+            try:
+                trial.controls.brake_from_latch()
+            except Exception:  # never let the brake path die; the tick still brakes
+                log.error("the e-stop brake thread failed:\n%s", traceback.format_exc())
+
+
 def _heartbeat_thread(events: Outbox, period_s: float) -> None:
     pid = os.getpid()
     while True:
@@ -314,6 +350,7 @@ def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, ho
     state = _State(channel)
     threading.Thread(target=_command_thread, args=(commands, events, jobs, state), daemon=True,
                      name="worker-commands").start()
+    threading.Thread(target=_brake_thread, args=(state,), daemon=True, name="worker-brake").start()
     events.put(Ready(os.getpid()))
     threading.Thread(target=_heartbeat_thread, args=(events, heartbeat_s), daemon=True,
                      name="worker-heartbeat").start()
@@ -332,8 +369,10 @@ def worker_main(commands: Any, events: Any, log_level: int = logging.INFO, *, ho
                 log_path = Path(job.log_path) if job.log_path else None
                 summary = run_trial(spec_from_dict(job.spec), log_path=log_path, controls=trial.controls,
                                     observer=trial.observe, pace=float(job.pace), home=home).summary()
+            _loop_ended(state, trial)
             events.put(Finished(trial.id, summary))
         except Exception as exc:  # bad input that passed the API's checks, or a bug: the trial is an error
+            _loop_ended(state, trial)
             log.error("trial %d failed:\n%s", trial.id, traceback.format_exc())
             events.put(Failed(trial.id, f"{type(exc).__name__}: {exc}"))
         finally:

@@ -65,6 +65,10 @@ class Controls:
     ``end`` ends it normally: on the car the operator then judges its outcome (None); a simulated
     trial ends as aborted. Both are read at every replan and tracking tick. ``v_max`` and
     ``goal_xy`` are taken at the next replan and cleared.
+
+    ``brake_now`` is set by a platform that can brake from any thread at once, between ticks
+    (SimPlatform.brake_now: the simulated car, whose next physics step then brakes); the server's
+    worker calls it when the e-stop engages, so the brake does not wait for the replan in progress.
     """
 
     def __init__(self) -> None:
@@ -73,6 +77,7 @@ class Controls:
         self.end = False
         self.v_max: float | None = None
         self.goal_xy: tuple[float, float] | None = None
+        self.brake_now: Callable[[], tuple[float, float]] | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,7 @@ paper's effect). ``pace`` 1.0 keeps simulated time at the wall clock (0 runs as 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -61,6 +62,8 @@ class SimPlatform:
         self.mapper = OccupancyMapper(config.mapper, bounds_xy=(x0, y0, x1, y1))
         self._t_cam = self._t_map = 0.0
         self._odo: OdometryReading | None = None
+        self._send_lock = threading.Lock()  # send() and brake_now() (another thread) never interleave
+        controls.brake_now = self.brake_now
 
     def start(self) -> None:
         """Depth frames all around the start pose before t = 0 (LoopConfig.initial_scan_frames)."""
@@ -72,7 +75,8 @@ class SimPlatform:
             self.mapper.integrate(filter_depth(frame, self.cfg.depth_filter))
 
     def close(self) -> None:
-        pass
+        """The loop ended: the car brakes (as OnboardPlatform.close does on the real car)."""
+        self.brake_now()
 
     def sense(self, t: float) -> Sighting | None:
         cfg = self.cfg
@@ -123,8 +127,21 @@ class SimPlatform:
         return bool(self.controls.estop)
 
     def send(self, command: DriveCommand, v_max: float) -> DriveCommand:
-        self.vehicle.send(command)
+        """The tick's command; a brake instead when the e-stop engaged after the tick read it (so a
+        drive command never overwrites the brake that brake_now() applied meanwhile)."""
+        with self._send_lock:
+            if not command.brake and self.held():
+                command = DriveCommand(0.0, command.steering_rad, brake=True)
+            self.vehicle.send(command)
         return command
+
+    def brake_now(self) -> tuple[float, float]:
+        """Brake from now on, from any thread (the e-stop, Controls.brake_now): simulated time only
+        advances in the physics steps between the loop's stages, so the next step brakes, however
+        long the replan in progress takes in wall time. Returns (simulated time [s], speed [m/s])."""
+        with self._send_lock:
+            self.vehicle.send(DriveCommand(0.0, self.vehicle.command.steering_rad, brake=True))
+            return self.vehicle.time_s, self.vehicle.state().v
 
     def check(self, t: float) -> Ending | None:
         if self.vehicle.collided:

@@ -129,7 +129,7 @@ def test_the_estop_engages_even_when_a_dead_worker_kept_the_lock() -> None:
     ch.begin_trial(3)
     ch._lock.acquire()  # held for good, as by a killed worker
     generation = ch.engage()
-    assert generation == 1 and ch.loop_state() == (3, False) and ch.ack(generation) is None
+    assert generation == 1 and ch.loop_state() == (3, False, False) and ch.ack(generation) is None
     ch._lock.release()
     assert ch.read_at_tick(0.5, 1.2) == (True, generation)
     ack = ch.ack(generation)
