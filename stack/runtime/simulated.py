@@ -75,8 +75,13 @@ class SimPlatform:
             self.mapper.integrate(filter_depth(frame, self.cfg.depth_filter))
 
     def close(self) -> None:
-        """The loop ended: the car brakes (as OnboardPlatform.close does on the real car)."""
+        """The loop ended: the car brakes (as OnboardPlatform.close does on the real car). The hook
+        is dropped: controls and platform would otherwise hold each other, a cycle that keeps the
+        whole simulated world alive until a full garbage collection (the worker's memory grew by
+        ~0.6 MB a trial in the soak)."""
         self.brake_now()
+        if self.controls.brake_now == self.brake_now:
+            self.controls.brake_now = None
 
     def sense(self, t: float) -> Sighting | None:
         cfg = self.cfg

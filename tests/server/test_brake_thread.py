@@ -147,3 +147,20 @@ def test_the_simulated_car_brakes_when_its_loop_ends() -> None:
     _, platform = _driving_trial(ch, _Events())
     platform.close()
     assert platform.vehicle.command.brake
+
+
+def test_a_closed_platform_is_not_kept_alive_by_the_controls() -> None:
+    import gc
+    import weakref
+
+    ch = SafetyChannel(mp.get_context("spawn"))
+    trial, platform = _driving_trial(ch, _Events())
+    platform.close()
+    assert trial.controls.brake_now is None
+    ref = weakref.ref(platform)
+    gc.disable()  # freed by reference counting alone, not by a later full collection
+    try:
+        del platform
+        assert ref() is None
+    finally:
+        gc.enable()
