@@ -411,15 +411,15 @@ class Supervisor:
             return {**base, "trial_id": None}
         if (why := self.unavailable()) is not None or self._proc is None:
             return {**base, "trial_id": cur.trial_id, "detail": why or "no worker"}
-        loop_trial, ticked, ended = self._channel.loop_state()
+        loop_trial, ticked, _ = self._channel.loop_state()
         if loop_trial != cur.trial_id or not ticked:  # at rest: nothing was commanded yet, the first tick brakes
             return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True, "speed_mps": 0.0,
                     "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": NOT_DRIVING}
-        if ended:  # between the loop's end and its result: no tick will come, the end braked
-            return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True,
-                    "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": LOOP_ENDED}
         deadline = sent + self.settings.estop_ack_timeout_s
         while (ack := self._channel.ack(generation)) is None:
+            if self._channel.loop_state()[2]:  # the loop ended meanwhile: no tick or brake thread will answer
+                return {**base, "trial_id": cur.trial_id, "acknowledged": True, "braking": True,
+                        "latency_ms": round((time.time() - sent) * 1e3, 3), "detail": LOOP_ENDED}
             if time.time() >= deadline or self.unavailable() is not None:
                 why = self.unavailable() or (f"no brake acknowledgement within {self.settings.estop_ack_timeout_s:g} "
                                              "s; it stays latched and the next tick brakes")

@@ -46,6 +46,15 @@ def brake_along(state: State, reference: Trajectory | None, vehicle: VehicleConf
     return Trajectory(states, np.stack([accel, steer_rate], axis=1), dt, t0)
 
 
+def offset_m(reference: Trajectory, xy: NDArray[np.float64]) -> float:
+    """Distance from ``xy`` to the reference's knot polyline [m]: how far the car is from it."""
+    ref = reference.states[:, :2]
+    seg = np.diff(ref, axis=0)
+    frac = np.clip(np.einsum("ij,ij->i", xy - ref[:-1], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12),
+                   0.0, 1.0)
+    return float(np.min(np.linalg.norm(ref[:-1] + frac[:, None] * seg - xy, axis=1)))
+
+
 def _rollout(x0: NDArray[np.float64], v: NDArray[np.float64], dt: float,
              vehicle: VehicleConfig) -> NDArray[np.float64]:
     """(K, 5) bicycle rollout with the speed profile v and the steering held."""

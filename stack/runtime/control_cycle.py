@@ -3,7 +3,12 @@
 cycle:  planning map -> plan() (clearance, warm RRT, prune, G2CBS, v(s), t(s), horizon point)
         -> direct transcription to the horizon point (warm-started) -> TVLQR gains.
 A failed plan or solve still yields gains: the braking fallback along the last feasible
-trajectory (control/fallback.py), so the tracker always has something safe to follow.
+trajectory (control/fallback.py), so the tracker always has something safe to follow. Where the
+last feasible trajectory itself is still near the car, clear on the latest map and at least
+``hold_reserve_s`` from its end, the car keeps following it instead (``CycleResult.held``), and
+brakes fully only when that reserve is reached (a departure from the full brake at once,
+docs/deviations.md: braking with all the tyres' grip in a 3 m/s corner, after one failed solve,
+spun the car into the wall it was turning away from).
 
 Warm start: the paper seeds RRT with the previous raw path. A raw path on which both DT solves
 failed is not kept as the seed. Measured (l_turn/office/s_bend, 3 m/s, no prediction): the
@@ -20,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stack.control.fallback import brake_along
+from stack.control.fallback import brake_along, offset_m
 from stack.control.manoeuvre import plan_manoeuvre
 from stack.control.recovery import Recovery
 from stack.control.tracker import Tracker
@@ -46,6 +51,7 @@ class CycleResult:
     stage_s: dict[str, float] = field(default_factory=dict)  # per-stage wall time [s]
     dt_solves: int = 0  # DT solver calls this cycle (the first, and the nearer retry if it failed)
     dt_failures: int = 0  # of those, the ones that did not succeed
+    held: bool = False  # a failed cycle: the car keeps following the last feasible trajectory (track)
 
     @property
     def ok(self) -> bool:
@@ -80,6 +86,7 @@ class ControlCycle:
         self._previous_plan: PlanResult | None = None
         self._previous_dt: TranscriptionResult | None = None
         self._previous_traj: Trajectory | None = None
+        self._previous_gains: Gains | None = None  # TVLQR along _previous_traj
         self.recovery = Recovery(config.recovery, config.vehicle)
         self.recoveries = 0  # backing-up manoeuvres started
         self._stuck_since: float | None = None
@@ -130,15 +137,51 @@ class ControlCycle:
         else:
             trajectory = brake_along(state, self._previous_traj, veh, knots=cfg.transcription.knots, t0=t)
             self._previous_dt = None
+        ok = dt_result is not None and dt_result.ok
+        held = not ok and self._holds(state, t)
         t2 = time.perf_counter()
-        gains = tvlqr(trajectory, cfg.tvlqr, veh)
+        if held:
+            assert self._previous_traj is not None and self._previous_gains is not None
+            trajectory, gains = self._previous_traj, self._previous_gains
+        else:
+            gains = tvlqr(trajectory, cfg.tvlqr, veh)
         t3 = time.perf_counter()
-        if dt_result is not None and dt_result.ok:
-            self._previous_traj = trajectory
+        if ok:
+            self._previous_traj, self._previous_gains = trajectory, gains
         stage = {"clearance": result.timings.clearance_s, "rrt": result.timings.rrt_s,
                  "smooth": result.timings.prune_s + result.timings.smooth_s + result.timings.velocity_s,
                  "plan": t1 - t0, "dt_solve": t2 - t1, "tvlqr": t3 - t2}
-        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures)
+        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures, held)
+
+    def _holds(self, state: State, t: float) -> bool:
+        """Whether a failed cycle may keep the last feasible trajectory: the car within
+        ``hold_offset_m`` of it, more than ``hold_reserve_s`` of it left, and what is left clear
+        at the footprint centre (the DT's radius, or the car's own clearance if that is less;
+        sampled four times per knot interval) on the latest map **with unknown space as an
+        obstacle**: the car goes on only through space it has seen free. (With unknown as free,
+        as planning counts it, holding at 4 m/s without prediction drove into walls not yet seen:
+        5 more collisions in 32 generated worlds.)"""
+        cfg = self.config.transcription
+        prev = self._previous_traj
+        if not cfg.hold_on_failure or prev is None or self._previous_gains is None or self._field is None:
+            return False
+        if prev.times[-1] - t < cfg.hold_reserve_s:
+            return False
+        if offset_m(prev, np.array([state.x, state.y])) > cfg.hold_offset_m:
+            return False
+        times = prev.times
+        k0 = max(int(np.searchsorted(times, t)) - 1, 0)
+        s_k = np.arange(k0, len(times) - 1 + 1e-9, 0.25)
+        xy = np.stack([np.interp(s_k, np.arange(len(times)), prev.states[:, i]) for i in (0, 1)], axis=1)
+        th = np.interp(s_k, np.arange(len(times)), np.unwrap(prev.states[:, 3]))
+        centre_off = self.config.vehicle.centre_offset_m
+        centre = xy + centre_off * np.stack([np.cos(th), np.sin(th)], axis=1)
+        here = np.array([[state.x + centre_off * np.cos(state.theta), state.y + centre_off * np.sin(state.theta)]])
+        pts = np.vstack([here, centre])
+        margin = cfg.obstacle_radius_m + 0.5  # every wall within the radius of a point lies in the crop
+        field = self._seen_field(pts.min(axis=0) - margin, pts.max(axis=0) + margin)
+        need = min(cfg.obstacle_radius_m, float(field.at(here)[0]))
+        return bool(field.at(centre).min() >= need - 1e-6)
 
     def _problem(self, h: HorizonPoint, state: State, result: PlanResult, v_max: float,
                  t: float) -> TranscriptionProblem:
@@ -178,6 +221,10 @@ class ControlCycle:
         if active.ok:
             self._stuck_since = None
             return command
+        traj = active.trajectory
+        if active.held and traj is not None and t <= traj.times[-1] - self.config.transcription.hold_reserve_s:
+            self._stuck_since = None  # still on the last feasible trajectory (_holds)
+            return command
         self.tracker.reset()
         if abs(state.v) >= rec.stopped_speed_mps:
             self._stuck_since = None
@@ -202,12 +249,15 @@ class ControlCycle:
         """Clearance for choosing manoeuvres: the latest planning map around the car with unknown
         space as an obstacle. Planning counts unknown as free (the paper's optimism); a slow
         manoeuvre, often in reverse, into space nobody has seen is not worth that risk."""
+        r = self.config.recovery.window_m
+        return self._seen_field(np.array([state.x - r, state.y - r]), np.array([state.x + r, state.y + r]))
+
+    def _seen_field(self, lo: np.ndarray, hi: np.ndarray) -> DistanceField:
+        """The latest planning map's clearance between corners lo and hi [m], unknown space an obstacle."""
         assert self._field is not None
         if self._map is None:
             return self._field
-        r = self.config.recovery.window_m
-        grid = crop_grid(self._map, np.array([state.x - r, state.y - r]), np.array([state.x + r, state.y + r]))
-        return build_clearance(grid, ClearanceConfig(unknown_is_free=False))
+        return build_clearance(crop_grid(self._map, lo, hi), ClearanceConfig(unknown_is_free=False))
 
 
 def state_xy(state: State) -> np.ndarray:
