@@ -509,17 +509,18 @@ class TranscriptionConfig:
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
-    # A failed cycle keeps following the last feasible trajectory while the car is within
-    # hold_offset_m of it, it is clear on the latest map (unknown space an obstacle) and more than
-    # hold_reserve_s of it is left; then the full brake, which stops from 4 m/s in 0.44 s
-    # (SingleTrackConfig.brake_decel_max 9 m/s^2), within what is left. False: the full brake at
-    # once, as before (runtime/control_cycle.py)
-    hold_on_failure: bool = True
+    # hold_on_failure: a failed cycle keeps following the last feasible trajectory (at most
+    # hold_cycles failed cycles in a row) while the car is within hold_offset_m of it, it is clear
+    # on the latest map (unknown space an obstacle) and more than hold_reserve_s of it is left;
+    # else the full brake. Off by default: measured worse on the real-building set at 4 m/s
+    # (docs/deviations.md); runtime/control_cycle.py
+    hold_on_failure: bool = False
+    hold_cycles: int = 1
     hold_offset_m: float = 0.3
     hold_reserve_s: float = 0.5
 
     def __post_init__(self) -> None:
-        _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_offset_m", "hold_reserve_s")
+        _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
                   "max_iterations", "window_margin_m")
         _interval(self, "dt_min_s", "dt_max_s")

@@ -3,12 +3,11 @@
 cycle:  planning map -> plan() (clearance, warm RRT, prune, G2CBS, v(s), t(s), horizon point)
         -> direct transcription to the horizon point (warm-started) -> TVLQR gains.
 A failed plan or solve still yields gains: the braking fallback along the last feasible
-trajectory (control/fallback.py), so the tracker always has something safe to follow. Where the
-last feasible trajectory itself is still near the car, clear on the latest map and at least
-``hold_reserve_s`` from its end, the car keeps following it instead (``CycleResult.held``), and
-brakes fully only when that reserve is reached (a departure from the full brake at once,
-docs/deviations.md: braking with all the tyres' grip in a 3 m/s corner, after one failed solve,
-spun the car into the wall it was turning away from).
+trajectory (control/fallback.py), so the tracker always has something safe to follow.
+``TranscriptionConfig.hold_on_failure`` (off by default) keeps the last feasible trajectory itself
+instead, under conditions (``CycleResult.held``, ``_holds``): the full brake after one failed solve
+in a 3 m/s corner spun the car into a wall (generated worlds), but holding lost more real-building
+routes at 4 m/s than it gained (docs/deviations.md).
 
 Warm start: the paper seeds RRT with the previous raw path. A raw path on which both DT solves
 failed is not kept as the seed. Measured (l_turn/office/s_bend, 3 m/s, no prediction): the
@@ -87,6 +86,7 @@ class ControlCycle:
         self._previous_dt: TranscriptionResult | None = None
         self._previous_traj: Trajectory | None = None
         self._previous_gains: Gains | None = None  # TVLQR along _previous_traj
+        self._failed_in_row = 0  # failed cycles since the last good one
         self.recovery = Recovery(config.recovery, config.vehicle)
         self.recoveries = 0  # backing-up manoeuvres started
         self._stuck_since: float | None = None
@@ -138,6 +138,7 @@ class ControlCycle:
             trajectory = brake_along(state, self._previous_traj, veh, knots=cfg.transcription.knots, t0=t)
             self._previous_dt = None
         ok = dt_result is not None and dt_result.ok
+        self._failed_in_row = 0 if ok else self._failed_in_row + 1
         held = not ok and self._holds(state, t)
         t2 = time.perf_counter()
         if held:
@@ -154,7 +155,9 @@ class ControlCycle:
         return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures, held)
 
     def _holds(self, state: State, t: float) -> bool:
-        """Whether a failed cycle may keep the last feasible trajectory: the car within
+        """Whether a failed cycle may keep the last feasible trajectory: at most ``hold_cycles``
+        failed cycles in a row (a solve that fails once amid good ones; failures that persist mean
+        the situation changed, and the sooner brake is the safer), the car within
         ``hold_offset_m`` of it, more than ``hold_reserve_s`` of it left, and what is left clear
         at the footprint centre (the DT's radius, or the car's own clearance if that is less;
         sampled four times per knot interval) on the latest map **with unknown space as an
@@ -163,7 +166,8 @@ class ControlCycle:
         5 more collisions in 32 generated worlds.)"""
         cfg = self.config.transcription
         prev = self._previous_traj
-        if not cfg.hold_on_failure or prev is None or self._previous_gains is None or self._field is None:
+        if (not cfg.hold_on_failure or self._failed_in_row > cfg.hold_cycles or prev is None
+                or self._previous_gains is None or self._field is None):
             return False
         if prev.times[-1] - t < cfg.hold_reserve_s:
             return False

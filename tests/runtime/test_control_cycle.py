@@ -57,6 +57,12 @@ def test_a_cycle_counts_its_dt_solves_and_failures() -> None:
     assert (failed.dt_solves, failed.dt_failures) == (2, 2)  # the first solve and the nearer retry
 
 
+def _holding() -> StackConfig:
+    """The config with TranscriptionConfig.hold_on_failure on (it is off by default)."""
+    cfg = StackConfig()
+    return dataclasses.replace(cfg, transcription=dataclasses.replace(cfg.transcription, hold_on_failure=True))
+
+
 def _moving_on(cycle: ControlCycle, grid: OccupancyGrid) -> tuple[State, tuple[float, float]]:
     """A first, successful cycle at 3 m/s; the state 0.2 s later on its trajectory."""
     state, goal = State(0.0, 0.0, 3.0, 0.0, 0.0), (15.0, 0.0)
@@ -70,7 +76,7 @@ def _moving_on(cycle: ControlCycle, grid: OccupancyGrid) -> tuple[State, tuple[f
 def test_a_failed_solve_keeps_the_car_on_the_last_feasible_trajectory() -> None:
     """Not the full brake at once: the car follows the trajectory it had, until hold_reserve_s
     before its end, and brakes fully from there."""
-    cfg = StackConfig()
+    cfg = _holding()
     cycle = ControlCycle(cfg, np.random.default_rng(0))
     first_traj = cycle.run(_hall(), State(0.0, 0.0, 3.0, 0.0, 0.0), (15.0, 0.0), 3.0, 0.0).trajectory
     cycle = ControlCycle(cfg, np.random.default_rng(0))
@@ -88,7 +94,7 @@ def test_a_failed_solve_keeps_the_car_on_the_last_feasible_trajectory() -> None:
 
 
 def test_a_held_trajectory_through_a_new_obstacle_is_not_followed() -> None:
-    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    cycle = ControlCycle(_holding(), np.random.default_rng(0))
     state, goal = _moving_on(cycle, _hall())
     blocked = _hall()
     data = blocked.data.copy()
@@ -102,7 +108,7 @@ def test_a_held_trajectory_through_a_new_obstacle_is_not_followed() -> None:
 
 
 def test_a_car_off_the_last_trajectory_brakes_fully() -> None:
-    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    cycle = ControlCycle(_holding(), np.random.default_rng(0))
     state, goal = _moving_on(cycle, _hall())
     off = State(state.x, 1.0, 3.0, 0.0, 0.0)  # 1 m beside it
     cycle.solver = _FailingSolver(cycle.solver)
@@ -111,10 +117,8 @@ def test_a_car_off_the_last_trajectory_brakes_fully() -> None:
     assert cycle.track(failed, off, 0.22, 3.0).brake
 
 
-def test_the_full_brake_at_once_stays_available() -> None:
-    cfg = StackConfig()
-    cfg = dataclasses.replace(cfg, transcription=dataclasses.replace(cfg.transcription, hold_on_failure=False))
-    cycle = ControlCycle(cfg, np.random.default_rng(0))
+def test_by_default_a_failed_cycle_brakes_at_once() -> None:
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
     state, goal = _moving_on(cycle, _hall())
     cycle.solver = _FailingSolver(cycle.solver)
     failed = cycle.run(_hall(), state, goal, 3.0, 0.2)
@@ -122,7 +126,7 @@ def test_the_full_brake_at_once_stays_available() -> None:
 
 
 def test_a_trajectory_with_less_than_the_reserve_left_is_not_held() -> None:
-    cfg = StackConfig()
+    cfg = _holding()
     cycle = ControlCycle(cfg, np.random.default_rng(0))
     first = cycle.run(_hall(), State(0.0, 0.0, 3.0, 0.0, 0.0), (15.0, 0.0), 3.0, 0.0)
     assert first.ok and first.trajectory is not None
@@ -139,7 +143,7 @@ def test_a_held_trajectory_must_run_through_space_seen_free() -> None:
     """Planning counts unknown space as free; holding a trajectory through it is not allowed."""
     from stack.core import UNKNOWN
 
-    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    cycle = ControlCycle(_holding(), np.random.default_rng(0))
     state, goal = _moving_on(cycle, _hall())
     unseen = _hall()
     data = unseen.data.copy()
@@ -149,3 +153,15 @@ def test_a_held_trajectory_must_run_through_space_seen_free() -> None:
     cycle.solver = _FailingSolver(cycle.solver)
     failed = cycle.run(unseen, state, goal, 3.0, 0.2)
     assert not failed.ok and not failed.held
+
+
+def test_only_one_failed_cycle_in_a_row_is_held() -> None:
+    """A solve that fails once amid good ones is held; the second failure in a row brakes."""
+    cycle = ControlCycle(_holding(), np.random.default_rng(0))
+    state, goal = _moving_on(cycle, _hall())
+    cycle.solver = _FailingSolver(cycle.solver)
+    first = cycle.run(_hall(), state, goal, 3.0, 0.2)
+    assert first.held
+    second = cycle.run(_hall(), state, goal, 3.0, 0.4)
+    assert not second.ok and not second.held
+    assert cycle.track(second, state, 0.42, 3.0).brake
