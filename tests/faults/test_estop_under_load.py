@@ -21,6 +21,7 @@ import pytest
 from fault_helpers import AUTH, LiveServer
 from netwait import wait_for
 
+from server.settings import Settings
 from stack.core.config import SingleTrackConfig
 
 GRAVITY = 9.81
@@ -41,6 +42,8 @@ class Flood:
     def __init__(self, url: str, n: int) -> None:
         self.url, self.n = url, n
         self.codes: Counter[int] = Counter()
+        self.sent = [0] * n  # requests per client
+        self.t0 = self.t1 = 0.0
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._poll, args=(i,), daemon=True) for i in range(n)]
 
@@ -48,12 +51,19 @@ class Flood:
         transport = httpx.HTTPTransport(local_address=f"127.0.0.{2 + i}")
         with httpx.Client(base_url=self.url, timeout=10, transport=transport) as c:
             while not self._stop.is_set():
+                self.sent[i] += 1
                 try:
                     self.codes[c.get("/api/status").status_code] += 1
                 except httpx.HTTPError:
                     self.codes[0] += 1
 
+    def over_the_limit(self, rate_per_s: float) -> bool:
+        """Whether some client sent more than the token bucket lets through (bursts of two
+        seconds' worth, then ``rate_per_s``): then it must have been refused."""
+        return max(self.sent) > rate_per_s * (2.0 + (self.t1 - self.t0))
+
     def __enter__(self) -> Flood:
+        self.t0 = time.monotonic()
         for t in self._threads:
             t.start()
         return self
@@ -62,6 +72,7 @@ class Flood:
         self._stop.set()
         for t in self._threads:
             t.join(10)
+        self.t1 = time.monotonic()
 
 
 def _poses(srv: LiveServer, trial_id: int) -> list[list[float]]:
@@ -86,7 +97,11 @@ def test_estop_under_a_status_flood_is_acknowledged_and_the_car_stops_within_its
     assert r.status_code == 200, r.text
     assert body["engaged"] and body["persisted"] and body["acknowledged"] and body["braking"], body
     assert body["trial_id"] == tid and body["detail"] is None, body
-    assert flood.codes[429] > 0 and flood.codes[200] > 0, flood.codes  # limited, not shut out
+    assert flood.codes[200] > 0, flood.codes  # not shut out
+    # limited: a client over the rate got 429s (on a busy machine the pollers, threads of this
+    # process, may not reach the rate at all; the limit itself: tests/server/test_status_limit.py)
+    rate = Settings.from_env(srv.env).status_rate_per_s
+    assert flood.codes[429] > 0 or not flood.over_the_limit(rate), (flood.codes, flood.sent)
     assert srv.client.post(f"/api/trials/{tid}/abort", headers=AUTH).status_code == 200
     srv.wait_done(tid)
     assert srv.client.post("/api/estop/clear", headers=AUTH).status_code == 200
