@@ -151,8 +151,7 @@ class SafetyChannel:
             w = self._words
             if not w[ENGAGED] or int(w[ACK_GEN]) >= generation:
                 return False
-            w[ACK_T], w[ACK_SPEED], w[ACK_WALL] = t_s, speed_mps, time.time()
-            w[ACK_GEN] = float(generation)
+            self._write_ack(generation, t_s, speed_mps)
             return True
 
     def read_at_tick(self, t_s: float, speed_mps: float) -> tuple[bool, int | None]:
@@ -167,6 +166,11 @@ class SafetyChannel:
             gen = int(w[GENERATION])
             if int(w[ACK_GEN]) >= gen:
                 return True, None
-            w[ACK_T], w[ACK_SPEED], w[ACK_WALL] = t_s, speed_mps, time.time()
-            w[ACK_GEN] = float(gen)
+            self._write_ack(gen, t_s, speed_mps)
             return True, gen
+
+    def _write_ack(self, generation: int, t_s: float, speed_mps: float) -> None:
+        """Under the lock: the fields first, the generation last (the server may read unlocked)."""
+        w = self._words
+        w[ACK_T], w[ACK_SPEED], w[ACK_WALL] = t_s, speed_mps, time.time()
+        w[ACK_GEN] = float(generation)

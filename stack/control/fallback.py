@@ -48,11 +48,17 @@ def brake_along(state: State, reference: Trajectory | None, vehicle: VehicleConf
 
 def offset_m(reference: Trajectory, xy: NDArray[np.float64]) -> float:
     """Distance from ``xy`` to the reference's knot polyline [m]: how far the car is from it."""
-    ref = reference.states[:, :2]
-    seg = np.diff(ref, axis=0)
-    frac = np.clip(np.einsum("ij,ij->i", xy - ref[:-1], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12),
+    return _foot(reference.states[:, :2], xy)[2]
+
+
+def _foot(xy: NDArray[np.float64], p: NDArray[np.float64]) -> tuple[int, float, float]:
+    """The nearest foot point of ``p`` on the polyline ``xy``: (segment, fraction along it, distance)."""
+    seg = np.diff(xy, axis=0)
+    frac = np.clip(np.einsum("ij,ij->i", p - xy[:-1], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-12),
                    0.0, 1.0)
-    return float(np.min(np.linalg.norm(ref[:-1] + frac[:, None] * seg - xy, axis=1)))
+    dist = np.linalg.norm(xy[:-1] + frac[:, None] * seg - p, axis=1)
+    i = int(np.argmin(dist))
+    return i, float(frac[i]), float(dist[i])
 
 
 def _rollout(x0: NDArray[np.float64], v: NDArray[np.float64], dt: float,
@@ -72,15 +78,10 @@ def _along(x0: NDArray[np.float64], reference: Trajectory, s: NDArray[np.float64
     """(K, 5) states at arc lengths s [m] past the projection of x0 onto the reference knots."""
     ref = reference.states
     xy = ref[:, :2]
-    seg = np.diff(xy, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
+    seg_len = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-    # Project x0 onto every segment; keep the nearest foot point.
-    rel = x0[:2] - xy[:-1]
-    frac = np.clip(np.einsum("ij,ij->i", rel, seg) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
-    feet = xy[:-1] + frac[:, None] * seg
-    i = int(np.argmin(np.linalg.norm(feet - x0[:2], axis=1)))
-    s_query = cum[i] + frac[i] * seg_len[i] + s
+    i, frac, _ = _foot(xy, x0[:2])  # x0's nearest foot point on the knots
+    s_query = cum[i] + frac * seg_len[i] + s
     theta = np.unwrap(ref[:, 3])
     out = np.empty((len(s), 5))
     inside = s_query <= cum[-1]

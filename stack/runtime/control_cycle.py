@@ -169,11 +169,9 @@ class ControlCycle:
         if (not cfg.hold_on_failure or self._failed_in_row > cfg.hold_cycles or prev is None
                 or self._previous_gains is None or self._field is None):
             return False
-        if prev.times[-1] - t < cfg.hold_reserve_s:
-            return False
-        if offset_m(prev, np.array([state.x, state.y])) > cfg.hold_offset_m:
-            return False
         times = prev.times
+        if times[-1] - t < cfg.hold_reserve_s or offset_m(prev, np.array([state.x, state.y])) > cfg.hold_offset_m:
+            return False
         k0 = max(int(np.searchsorted(times, t)) - 1, 0)
         s_k = np.arange(k0, len(times) - 1 + 1e-9, 0.25)
         xy = np.stack([np.interp(s_k, np.arange(len(times)), prev.states[:, i]) for i in (0, 1)], axis=1)
