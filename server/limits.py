@@ -151,9 +151,13 @@ class StatusFastPath:
 
     The route in server/routes/status.py stays for the OpenAPI document (and answers the same
     bytes if this middleware is not installed); under load this path costs a fraction of a
-    request through the router. A client over ``limiter``'s rate gets 429 + ``Retry-After``."""
+    request through the router. A client over ``limiter``'s rate gets 429 + ``Retry-After``, sent
+    only once its next token is due (at most ``PACE_MAX_S`` later): a client that polls back to back
+    is paced to about the rate instead of making the event loop answer it as fast as it asks
+    (measured under 20 such clients: docs/reliability.md)."""
 
     PATH = "/api/status"
+    PACE_MAX_S = 0.25  # the longest a refused request is held before its 429
 
     def __init__(self, app: ASGIApp, status_json: Callable[[], bytes], limiter: RateLimiter | None) -> None:
         self.app = app
@@ -169,6 +173,7 @@ class StatusFastPath:
             retry = max(1, math.ceil(wait))
             body = json.dumps({"detail": f"more than {limiter.rate_per_s:g} status requests a second from this "
                                f"client: retry in {retry} s (or follow /api/stream)"}).encode()
+            await asyncio.sleep(min(wait, self.PACE_MAX_S))
             await _send_json(send, 429, body, [(b"retry-after", str(retry).encode())])
             return
         await _send_json(send, 200, self.status_json(), [])

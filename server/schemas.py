@@ -19,6 +19,7 @@ from stack.runtime.outcome import FailureReason, Outcome
 Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Int = Annotated[int, Field(strict=True)]
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.@:-]*$")]
+ConfigName = Annotated[str, Field(min_length=3, max_length=200, pattern=r"^[a-z_][a-z0-9_]*(\.[a-z_][a-z0-9_]*)+$")]
 # The outcome vocabulary is the runtime's enum (``interrupted`` included: only the server sets it);
 # OpenAPI shows it as the ``Outcome`` enum, and GET /api/vocabulary serves it to the console.
 OutcomeName = Outcome
@@ -150,10 +151,17 @@ class TrialCreate(Strict):
     realtime: bool = Field(True, description="run in real time (pace 1.0) so an operator can watch; "
                                              "false: as fast as the CPU allows")
     name: str = Field("", max_length=200, description="a label shown in History")
+    config: dict[ConfigName, bool | Int | Finite | Annotated[str, Field(max_length=200)]] = Field(
+        default_factory=dict, max_length=64,
+        description="StackConfig overrides, flat: {\"SECTION.FIELD\": value}, over the mission's own (as "
+                    "`prednav trial --set SECTION.FIELD=VALUE`), e.g. {\"transcription.hold_on_failure\": true}")
 
     @model_validator(mode="after")
     def _one_source(self) -> TrialCreate:
         if self.vehicle == "vesc":  # the real world: a goal only (server/hardware.py checks the rest)
+            if self.config:
+                raise ValueError("'config' overrides are for simulated trials; the car's configuration is "
+                                 "its racecar.toml (GET /api/hardware)")
             return self
         if (self.mission is None) == (self.world is None):
             raise ValueError("give exactly one of 'mission' or 'world'")
@@ -195,6 +203,9 @@ class TrialMetrics(BaseModel):
     dt_failure_rate: float = Field(0.0, description="dt_failures / dt_solves (0 without any)")
     unknown_share: float = Field(description="share of planned DT knots in unknown space of the observed map")
     predicted_share: float = Field(description="share of planned DT knots in predicted (not observed) space")
+    predicted_occupied_share: float = Field(0.0, description="of those, the share in cells predicted occupied "
+                                            "(the only ones that can change a plan: unknown space is free to it)")
+    predicted_free_share: float = Field(0.0, description="of those, the share in cells predicted free")
     realtime_factor: float | None = Field(None, description="simulated seconds per wall-clock second (None: not "
                                           "finite, or a hardware trial, which runs in real time)")
     mean_tracking_error_m: float = Field(description="mean position error to the active reference [m]")
@@ -360,6 +371,13 @@ class CellIn(Strict):
     latency: LatencyMode = Field("measured", description="stage latencies of the cell's trials")
 
 
+class ComparisonIn(Strict):
+    """Compare cell b against cell a, trial by trial (labels as the summary shows them)."""
+
+    a: str = Field(min_length=1, max_length=300, description="cell a's label, e.g. 'none @ 4 m/s'")
+    b: str = Field(min_length=1, max_length=300, description="cell b's label")
+
+
 class ExperimentCreate(Strict):
     """An experiment file name from missions/, or a matrix/cells body (as the TOML files hold)."""
 
@@ -374,11 +392,14 @@ class ExperimentCreate(Strict):
     timeout_s: Finite = Field(60.0, gt=0, le=3600, description="simulated time limit of each trial [s]")
     matrix: MatrixIn | None = Field(None, description="cells as prediction x v_max")
     cells: list[CellIn] | None = Field(None, max_length=50, description="cells given one by one (after the matrix's)")
+    comparisons: list[ComparisonIn] | None = Field(None, max_length=50,
+        description="paired comparisons of cells by label (a file names its own)")
 
     @model_validator(mode="after")
     def _source(self) -> ExperimentCreate:
         if self.file is not None:
-            if self.matrix is not None or self.cells is not None or self.worlds is not None:
+            if (self.matrix is not None or self.cells is not None or self.worlds is not None
+                    or self.comparisons is not None):
                 raise ValueError("give either 'file' or a body with worlds and matrix/cells, not both")
         elif not self.worlds or (self.matrix is None and not self.cells):
             raise ValueError("a body experiment needs 'worlds' and 'matrix' and/or 'cells' (or give 'file')")
@@ -411,6 +432,13 @@ class CellSpecOut(BaseModel):
         return _flat(value)
 
 
+class ComparisonOut(BaseModel):
+    """A paired comparison an experiment names (stack.runtime.missions.Comparison): b against a."""
+
+    a: str = Field(description="cell a's label")
+    b: str = Field(description="cell b's label")
+
+
 class ExperimentSpecOut(BaseModel):
     """What an experiment runs (stack.runtime.missions.ExperimentSpec)."""
 
@@ -427,6 +455,14 @@ class ExperimentSpecOut(BaseModel):
     seed: int = Field(0, description="base seed: trial i uses seed + i")
     world_seed_offset: int = Field(10_000, description="generated world i uses seed offset + i")
     timeout_s: float = Field(description="simulated time limit of each trial [s]")
+    comparisons: list[ComparisonOut] = Field(default_factory=list, description="paired comparisons of cells")
+    config: dict[str, ConfigScalar] = Field(default_factory=dict, description="StackConfig overrides of every "
+                                            "cell (under each cell's own), flat: {\"SECTION.FIELD\": value}")
+
+    @field_validator("config", mode="before")
+    @classmethod
+    def _flatten(cls, value: Any) -> Any:
+        return _flat(value)
 
 
 class CellSummaryOut(BaseModel):
@@ -442,6 +478,25 @@ class CellSummaryOut(BaseModel):
     outcomes: dict[str, int] = Field(description="trials per outcome name")
 
 
+class PairedComparisonOut(BaseModel):
+    """One of the experiment file's ``[[comparisons]]`` over the finished trials both cells ran
+    (stack/runtime/batch/paired.py): the paired 2x2 table, exact McNemar p, time-to-goal difference."""
+
+    a: str = Field(description="cell a's label")
+    b: str = Field(description="cell b's label")
+    pairs: int = Field(description="trial indices both cells finished")
+    both: int = Field(description="pairs where both reached the goal")
+    a_only: int = Field(description="pairs where only a did")
+    b_only: int = Field(description="pairs where only b did")
+    neither: int = Field(description="pairs where neither did")
+    mcnemar_p: float = Field(description="exact two-sided McNemar p-value on (a_only, b_only)")
+    time_pairs: int = Field(description="pairs both succeeded with a time to goal")
+    time_diff_mean_s: float | None = Field(description="mean time to goal b - a over those [s]")
+    time_diff_ci_s: tuple[float, float] | None = Field(description="its 95% bootstrap interval [s]")
+    failures_a: dict[str, int] = Field(description="a's failures by reason (else outcome)")
+    failures_b: dict[str, int] = Field(description="b's failures by reason (else outcome)")
+
+
 class ExperimentPublic(BaseModel):
     id: int = Field(description="the experiment's id")
     name: str = Field(description="its name")
@@ -451,6 +506,8 @@ class ExperimentPublic(BaseModel):
     n_trials: int = Field(description="trials in all (cells x trials per cell)")
     progress: ExperimentProgress = Field(description="trials per state: queued, running, done")
     cells: list[CellSummaryOut] = Field(description="Table-I-style summary over the finished trials")
+    comparisons: list[PairedComparisonOut] = Field(default_factory=list,
+                                                   description="the experiment's paired comparisons, if it names any")
     spec: ExperimentSpecOut = Field(description="what it runs: cells, worlds, trials per cell, seeds")
     code_version: str | None = Field(None, description="prednav version that queued or ran it")
     created_at: Utc = Field(description="when it was queued, UTC")

@@ -16,7 +16,14 @@ from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
 from server.errors import AUTH_RESPONSES, ErrorBody
 from server.messages import Abort
 from server.registry import prediction_modes
-from server.schemas import CellSummaryOut, ExperimentCreate, ExperimentProgress, ExperimentPublic, ExperimentSpecOut
+from server.schemas import (
+    CellSummaryOut,
+    ExperimentCreate,
+    ExperimentProgress,
+    ExperimentPublic,
+    ExperimentSpecOut,
+    PairedComparisonOut,
+)
 from server.settings import Settings
 from server.specs import (
     check_runnable,
@@ -28,7 +35,7 @@ from server.specs import (
 )
 from server.tables import Experiment, ExperimentState, Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
-from stack.runtime.batch.experiment import summarise
+from stack.runtime.batch.experiment import compare_cells, summarise
 from stack.runtime.missions import ExperimentSpec, parse_experiment
 from stack.runtime.outcome import Outcome
 from stack.runtime.provenance import code_version, flat_overrides
@@ -67,13 +74,15 @@ def _get(session: Session, experiment_id: int) -> Experiment:
     return exp
 
 
-def _cells(session: Session, exp: Experiment) -> list[CellSummaryOut]:
+def _summaries(session: Session, exp: Experiment) -> tuple[list[CellSummaryOut], list[PairedComparisonOut]]:
     spec = experiment_from_dict(exp.spec)
-    rows = [{"cell": t.cell, "outcome": t.effective_outcome,
+    rows = [{"cell": t.cell, "trial": t.trial_index, "world": t.world, "seed": t.seed,
+             "outcome": t.effective_outcome, "reason": t.reason,
              "time_to_goal_s": (t.metrics or {}).get("time_to_goal_s")}
             for t in session.scalars(select(Trial).where(Trial.experiment_id == exp.id,
                                                          Trial.state == TrialState.DONE.value))]
-    return [CellSummaryOut.model_validate(c, from_attributes=True) for c in summarise(spec, rows)]
+    return ([CellSummaryOut.model_validate(c, from_attributes=True) for c in summarise(spec, rows)],
+            [PairedComparisonOut.model_validate(c, from_attributes=True) for c in compare_cells(spec, rows)])
 
 
 def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
@@ -81,8 +90,9 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
     for state, n in session.execute(select(Trial.state, func.count()).where(Trial.experiment_id == exp.id)
                                     .group_by(Trial.state)):
         counts[state] = n
+    cells, comparisons = _summaries(session, exp)
     return ExperimentPublic(id=exp.id, name=exp.name, source=exp.source, state=exp.state, n_trials=exp.n_trials,
-                            progress=ExperimentProgress(**counts), cells=_cells(session, exp),
+                            progress=ExperimentProgress(**counts), cells=cells, comparisons=comparisons,
                             spec=ExperimentSpecOut.model_validate(exp.spec), code_version=exp.code_version,
                             created_at=exp.created_at, finished_at=exp.finished_at)
 
@@ -136,7 +146,7 @@ def experiment_summary_csv(experiment_id: ExperimentId, session: SessionDep) -> 
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(CSV_HEADER)
-    for s in _cells(session, exp):
+    for s in _summaries(session, exp)[0]:
         w.writerow([s.label, s.prediction, s.v_max, s.successes, s.n, f"{s.rate:.4f}", f"{s.ci_low:.4f}",
                     f"{s.ci_high:.4f}", "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}"])
     return Response(buf.getvalue(), media_type="text/csv",

@@ -40,6 +40,7 @@ from server.settings import Settings
 from server.specs import check_runnable, load_named_mission, parse_world, spec_to_dict
 from server.tables import Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
+from stack.core.config import merge_overrides, nest_overrides
 from stack.runtime.missions import TrialSpec
 from stack.runtime.outcome import FailureReason, Outcome
 from stack.runtime.provenance import code_version, flat_overrides
@@ -96,6 +97,8 @@ def build_spec(body: TrialCreate, settings: Settings) -> TrialSpec:
         k: v for k, v in (("v_max", body.v_max), ("prediction", body.prediction), ("seed", body.seed),
                           ("timeout_s", body.timeout_s), ("latency", body.latency), ("name", body.name or None))
         if v is not None}
+    if body.config:
+        overrides["config"] = merge_overrides(spec.config, nest_overrides(body.config, "config: "))
     spec = dataclasses.replace(spec, **overrides)
     check_runnable([(spec.prediction, spec.v_max)], prediction_modes(settings.home), settings.v_max_ceiling)
     from stack.runtime.trial import build_world, trial_config

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from stack.commands._history import add_record_option, open_history
 from stack.commands._home import add_home_option, resolve_home
+from stack.commands._overrides import add_set_option, set_overrides
 
 if TYPE_CHECKING:
     from stack.commands._history import History
@@ -36,8 +37,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="local worker processes, or an existing Ray cluster (pip install 'prednav[ray]')")
     p.add_argument("--address", help="Ray cluster address (with --executor ray), e.g. 127.0.0.1:6379")
     p.add_argument("--no-logs", action="store_true", help="do not keep per-trial telemetry logs")
+    p.add_argument("--summarise-only", action="store_true",
+                   help="run nothing: rewrite the summary, comparisons and plots in --out from its trials.csv "
+                        "(e.g. after adding [[comparisons]] to FILE)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object (the cells' summaries and the files written) instead of the table")
+    add_set_option(p, "; applies to every cell, under each cell's own config, and leaves the cells' labels as "
+                   "they are")
     add_home_option(p, "the models that learned prediction modes name; its trial history")
     add_record_option(p)
     p.set_defaults(handler=_run)
@@ -56,8 +62,20 @@ def _run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     spec = load_experiment(args.file, args.trials)
-    total = len(spec.cells) * spec.trials
+    if args.overrides:
+        import dataclasses
+
+        from stack.core.config import merge_overrides
+
+        spec = dataclasses.replace(spec, config=merge_overrides(spec.config, set_overrides(args)))
     home = resolve_home(args.home)
+    if args.summarise_only:
+        from stack.runtime.batch.experiment import resummarise
+
+        resummarise(spec, args.out, home)
+        sys.stdout.write((args.out / "summary.md").read_text())
+        return 0
+    total = len(spec.cells) * spec.trials
     history = open_history(home, args.record)
     experiment_id = history.start_experiment(spec, args.file.name) if history is not None else None
     trials = {(c, i): t for c, i, t in spec.trial_specs()}
@@ -74,8 +92,8 @@ def _run(args: argparse.Namespace) -> int:
 
     aborted = True
     try:
-        cells = run_experiment(spec, args.out, workers=args.workers, executor=args.executor,
-                               address=args.address, keep_logs=not args.no_logs, progress=step, home=home)
+        result = run_experiment(spec, args.out, workers=args.workers, executor=args.executor,
+                                address=args.address, keep_logs=not args.no_logs, progress=step, home=home)
         aborted = False
     finally:
         bar.close()
@@ -86,13 +104,18 @@ def _run(args: argparse.Namespace) -> int:
         import dataclasses
         import json
 
-        files = [str(args.out / n) for n in ("trials.csv", "summary.md", "summary.csv", "success.png")]
-        sys.stdout.write(json.dumps({"experiment": spec.name, "out": str(args.out), "files": files,
-                                     "cells": [dataclasses.asdict(c) for c in cells]}) + "\n")
-        return 0 if cells else 1
+        names = ("trials.csv", "summary.md", "summary.csv", "success.png") + (
+            ("comparisons.csv",) if result.comparisons else ())
+        sys.stdout.write(json.dumps({"experiment": spec.name, "out": str(args.out),
+                                     "files": [str(args.out / n) for n in names],
+                                     "cells": [dataclasses.asdict(c) for c in result.cells],
+                                     "comparisons": [dataclasses.asdict(c) for c in result.comparisons],
+                                     "pairing_errors": result.pairing_errors}) + "\n")
+        return 0 if result.cells else 1
     sys.stdout.write((args.out / "summary.md").read_text())
-    sys.stdout.write(f"\nwrote {args.out}/trials.csv, summary.md, summary.csv, success.png\n")
-    return 0 if cells else 1
+    sys.stdout.write(f"\nwrote {args.out}/trials.csv, summary.md, summary.csv, success.png"
+                     + (", comparisons.csv" if result.comparisons else "") + "\n")
+    return 0 if result.cells else 1
 
 
 def _record(history: History, experiment_id: int | None, spec: TrialSpec, row: dict[str, Any], out: Path,

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from stack.commands._history import add_record_option, open_history
 from stack.commands._home import add_home_option, resolve_home
+from stack.commands._overrides import add_set_option, set_overrides
 from stack.core import ConfigError
 
 
@@ -51,6 +52,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="stage latencies: measured compute times or fixed budgets")
     p.add_argument("--log", type=Path, metavar="FILE", help="write the telemetry log (JSON lines) here")
     p.add_argument("--json", action="store_true", help="print one JSON object with the outcome and metrics")
+    add_set_option(p, "; over the mission file's own config")
     add_home_option(p, "the models that --prediction MODEL_ID names; its trial history")
     add_record_option(p)
     p.set_defaults(handler=_run)
@@ -82,6 +84,10 @@ def _spec(args: argparse.Namespace):  # -> TrialSpec
     overrides = {k: v for k, v in (("v_max", args.v_max), ("prediction", args.prediction),
                                    ("seed", args.seed), ("timeout_s", args.timeout),
                                    ("latency", args.latency)) if v is not None}
+    if args.overrides:
+        from stack.core.config import merge_overrides
+
+        overrides["config"] = merge_overrides(spec.config, set_overrides(args))
     return dataclasses.replace(spec, **overrides)
 
 

@@ -87,6 +87,59 @@ def with_overrides(cfg: C, data: Mapping[str, Any], where: str = "") -> C:
         raise ConfigError(f"{where}: {exc}" if where else str(exc)) from exc
 
 
+def nest_overrides(flat: Mapping[str, Any], where: str = "") -> dict[str, Any]:
+    """``{"SECTION.FIELD": value}`` -> ``{"SECTION": {"FIELD": value}}`` (the nested form that
+    ``with_overrides`` and the mission files' ``config`` tables take)."""
+    out: dict[str, Any] = {}
+    for dotted, value in flat.items():
+        parts = dotted.split(".")
+        if not all(parts):
+            raise ConfigError(f"{where}{dotted!r}: expected SECTION.FIELD (dot-separated names)")
+        node = out
+        for part in parts[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"{where}{dotted!r}: {part!r} is set to a value and also used as a section")
+            node = child
+        if isinstance(node.get(parts[-1]), dict):
+            raise ConfigError(f"{where}{dotted!r}: a section, and also set to a value")
+        node[parts[-1]] = value
+    return out
+
+
+def merge_overrides(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
+    """Nested overrides ``top`` over ``base`` (``top`` wins field by field)."""
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge_overrides(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_assignments(items: list[str] | tuple[str, ...], flag: str = "--set") -> dict[str, Any]:
+    """``["governor.mode=stop_in_free", "rrt.max_iterations=400"]`` -> nested overrides; each
+    value is read as a TOML value (``true``, ``0.5``, ``[1, 2]``, ``"text"``), else as a bare string.
+    The names and types are checked later, against StackConfig (``with_overrides``)."""
+    import tomllib
+
+    flat: dict[str, Any] = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ConfigError(f"{flag} {item!r}: expected SECTION.FIELD=VALUE")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        if name in flat:
+            raise ConfigError(f"{flag}: {name} is set twice")
+        flat[name] = value
+    return nest_overrides(flat, f"{flag} ")
+
+
 def _coerce(value: Any, hint: Any, name: str) -> Any:
     origin = typing.get_origin(hint)
     if origin is typing.Literal:

@@ -65,6 +65,8 @@ class HardwareTrialResult:
                 "duration_s": round(m.duration_s, 3), "replans": m.replans, "plan_failures": m.plan_failures,
                 "recoveries": m.recoveries, "unknown_share": round(m.unknown_share, 4),
                 "predicted_share": round(m.predicted_share, 4),
+                "predicted_occupied_share": round(m.predicted_occupied_share, 4),
+                "predicted_free_share": round(m.predicted_free_share, 4),
                 "mean_tracking_error_m": round(m.mean_tracking_error_m, 3),
                 "max_tracking_error_m": round(m.max_tracking_error_m, 3),
                 "model": self.model, "log_path": self.log_path, "message": self.message,

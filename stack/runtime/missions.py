@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from stack.core import ConfigError
-from stack.core.config import StackConfig, from_mapping, with_overrides
+from stack.core.config import StackConfig, from_mapping, merge_overrides, with_overrides
 from stack.world.spec import WorldSpec, parse_spec, world_entry
 
 # The shipped missions are package data of ``stack`` (stack/missions; ./missions links to it in a checkout).
@@ -134,6 +134,14 @@ class CellSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class Comparison:
+    """A paired comparison of two cells, named by their labels (``cell_label``): b against a."""
+
+    a: str
+    b: str
+
+
+@dataclass(frozen=True, slots=True)
 class ExperimentSpec:
     """A batch: every cell runs ``trials`` trials, trial i on worlds[i % len(worlds)] (world seed
     ``world_seed_offset + i``) or, for a benchmark of fixed routes, on pairs[i % len(pairs)]
@@ -148,6 +156,10 @@ class ExperimentSpec:
     timeout_s: float = 60.0
     description: str = ""
     pairs: tuple[MissionWorld, ...] = ()  # fixed map routes (start and goal given), instead of worlds
+    comparisons: tuple[Comparison, ...] = ()  # paired comparisons the summary reports (batch.paired)
+    # StackConfig overrides of every cell (a file's top-level ``config``, ``--set``), under each
+    # cell's own; not part of the cells' labels
+    config: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -159,6 +171,21 @@ class ExperimentSpec:
         for i, pair in enumerate(self.pairs):
             if pair.map is None or pair.start is None:
                 raise ConfigError(f"pairs[{i}]: a pair is a map with a start and a goal")
+        if self.config:
+            with_overrides(StackConfig(), self.config, "config")
+            for i, cell in enumerate(self.cells):
+                with_overrides(StackConfig(), self.cell_config(cell), f"cells[{i}] with the experiment's config")
+        labels = [cell_label(c) for c in self.cells]
+        for i, comp in enumerate(self.comparisons):
+            for side in (comp.a, comp.b):
+                if side not in labels:
+                    raise ConfigError(f"comparisons[{i}]: no cell is labelled {side!r}; cells: "
+                                      + ", ".join(repr(x) for x in labels))
+            if comp.a == comp.b:
+                raise ConfigError(f"comparisons[{i}]: a and b are the same cell ({comp.a!r})")
+        if self.comparisons and len(set(labels)) < len(labels):
+            raise ConfigError("comparisons name cells by label, and two cells have the same label: "
+                              "give them distinct 'label's")
         last_seed = self.world_seed_offset + self.trials - 1
         for i, w in enumerate(self.worlds):
             try:
@@ -174,13 +201,17 @@ class ExperimentSpec:
                 out.append((c, i, self.trial(cell, i)))
         return out
 
+    def cell_config(self, cell: CellSpec) -> dict[str, Any]:
+        """The overrides ``cell``'s trials run with: the experiment's, then the cell's own."""
+        return merge_overrides(self.config, cell.config)
+
     def trial(self, cell: CellSpec, i: int) -> TrialSpec:
         if self.pairs:
             world = self.pairs[i % len(self.pairs)]
         else:
             world = MissionWorld.of(world_entry(self.worlds[i % len(self.worlds)], self.world_seed_offset + i))
         return TrialSpec(world=world, v_max=cell.v_max, prediction=cell.prediction, seed=self.seed + i,
-                         timeout_s=self.timeout_s, latency=cell.latency, config=cell.config,
+                         timeout_s=self.timeout_s, latency=cell.latency, config=self.cell_config(cell),
                          name=f"{self.name}/{cell.label or cell_label(cell)}/{i}")
 
 
@@ -272,6 +303,8 @@ class _ExperimentFile:
     cells: tuple[Any, ...] = ()
     matrix: Mapping[str, Any] | None = None
     pairs: tuple[Any, ...] = ()
+    comparisons: tuple[Any, ...] = ()
+    config: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,9 +324,11 @@ def parse_experiment(data: Mapping[str, Any], name: str = "", base: Path = MISSI
         cells += [CellSpec(prediction=p, v_max=v) for p in m.prediction for v in m.v_max]
     pairs = tuple(_pair(p, base, f"pairs[{i}]") for i, p in enumerate(raw.pairs))
     trials = raw.trials if "trials" in data or not pairs else len(pairs)
+    comparisons = tuple(from_mapping(Comparison, c, f"comparisons[{i}]") for i, c in enumerate(raw.comparisons))
     return ExperimentSpec(name=raw.name or name, cells=tuple(cells), worlds=raw.worlds,
                           trials=trials, seed=raw.seed, world_seed_offset=raw.world_seed_offset,
-                          timeout_s=raw.timeout_s, description=raw.description, pairs=pairs)
+                          timeout_s=raw.timeout_s, description=raw.description, pairs=pairs,
+                          comparisons=comparisons, config=raw.config)
 
 
 def _pair(data: Any, base: Path, where: str) -> MissionWorld:

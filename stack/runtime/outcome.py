@@ -73,6 +73,10 @@ class TrialMetrics:
     recoveries: int = 0  # backing-up manoeuvres out of a dead stop (RecoveryConfig)
     dt_solves: int = 0  # direct-transcription solver calls (a failed first solve adds a retry)
     dt_failures: int = 0  # of those, the ones that did not succeed (each braked or was retried)
+    # predicted_share split (issue 18): only predicted-occupied cells can change a plan, since unknown
+    # space is free to RRT, the DT and recovery alike; predicted-free ones change nothing
+    predicted_occupied_share: float = 0.0
+    predicted_free_share: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
@@ -116,6 +120,8 @@ class TrialResult:
             "dt_failure_rate": round(m.dt_failure_rate, 4),
             "unknown_share": round(m.unknown_share, 4),
             "predicted_share": round(m.predicted_share, 4),
+            "predicted_occupied_share": round(m.predicted_occupied_share, 4),
+            "predicted_free_share": round(m.predicted_free_share, 4),
             "realtime_factor": round(m.realtime_factor, 2),
             "mean_tracking_error_m": round(m.mean_tracking_error_m, 3),
             "max_tracking_error_m": round(m.max_tracking_error_m, 3),

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stack.core import UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
+from stack.core import OCCUPIED, UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
 from stack.runtime.control_cycle import CycleResult
 from stack.runtime.latency import LatencyRecorder
 from stack.runtime.outcome import TrialMetrics
@@ -75,6 +75,7 @@ class TrialRecorder:
         self.replans = self.plan_failures = 0
         self.dt_solves = self.dt_failures = 0
         self._knots = self._knots_unknown = self._knots_predicted = 0
+        self._knots_predicted_occupied = 0  # of those, in cells the prediction filled as occupied
         self._dist = self._speed_sum = self._max_speed = 0.0
         self._samples = 0
         self._min_clear = math.inf
@@ -132,7 +133,9 @@ class TrialRecorder:
             self._knots_unknown += int(np.count_nonzero(obs == UNKNOWN))
             if planning is not None and planning is not observed:
                 plan = planning.values_at(knots, outside=UNKNOWN)
-                self._knots_predicted += int(np.count_nonzero((obs == UNKNOWN) & (plan != UNKNOWN)))
+                filled = (obs == UNKNOWN) & (plan != UNKNOWN)
+                self._knots_predicted += int(np.count_nonzero(filled))
+                self._knots_predicted_occupied += int(np.count_nonzero(filled & (plan == OCCUPIED)))
         self._write("plan", result.t0_s, result.log_fields(), flush=True)
 
     def result(self, t: float, summary: dict[str, object]) -> None:
@@ -188,6 +191,8 @@ class TrialRecorder:
             plan_failures=self.plan_failures,
             unknown_share=self._knots_unknown / max(self._knots, 1),
             predicted_share=self._knots_predicted / max(self._knots, 1),
+            predicted_occupied_share=self._knots_predicted_occupied / max(self._knots, 1),
+            predicted_free_share=(self._knots_predicted - self._knots_predicted_occupied) / max(self._knots, 1),
             wall_time_s=wall_s,
             mean_tracking_error_m=self._track_err_sum / max(self._track_err_n, 1),
             max_tracking_error_m=self._track_err_max,

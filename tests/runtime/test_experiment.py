@@ -1,4 +1,4 @@
-"""Experiment batches: outputs, Wilson summary, determinism across worker counts."""
+"""Experiment batches: outputs, Wilson summary, paired comparisons, determinism across worker counts."""
 
 import csv
 from pathlib import Path
@@ -12,6 +12,7 @@ SPEC = parse_experiment({
     "name": "tiny", "trials": 2, "worlds": ["straight"], "timeout_s": 3.0, "world_seed_offset": 10_000,
     "cells": [{"prediction": "none", "v_max": 3.0, "latency": "budget"},
               {"prediction": "oracle", "v_max": 3.0, "latency": "budget"}],
+    "comparisons": [{"a": "none @ 3 m/s", "b": "oracle @ 3 m/s"}],
 })
 
 
@@ -21,7 +22,8 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 
 def test_batch_writes_csv_summary_and_plot(tmp_path: Path) -> None:
-    cells = run_experiment(SPEC, tmp_path / "a", workers=2)
+    result = run_experiment(SPEC, tmp_path / "a", workers=2)
+    cells = result.cells
     rows = _rows(tmp_path / "a")
     assert [(r["cell"], r["trial"]) for r in rows] == [("0", "0"), ("0", "1"), ("1", "0"), ("1", "1")]
     assert {r["world"] for r in rows} == {"straight:10000", "straight:10001"}
@@ -33,6 +35,15 @@ def test_batch_writes_csv_summary_and_plot(tmp_path: Path) -> None:
     assert (tmp_path / "a" / "success.png").stat().st_size > 1000
     assert (tmp_path / "a" / "summary.csv").read_text().startswith("label,prediction,v_max")
     assert len(list((tmp_path / "a" / "logs").glob("*.jsonl"))) == 4
+    # the named comparison, over both trials, from the rows as written
+    (comp,) = result.comparisons
+    assert (comp.a, comp.b, comp.pairs) == ("none @ 3 m/s", "oracle @ 3 m/s", 2)
+    ok = {(r["cell"], r["trial"]): r["outcome"] == "success" for r in rows}
+    assert comp.both == sum(ok[("0", t)] and ok[("1", t)] for t in ("0", "1"))
+    assert comp.both + comp.a_only + comp.b_only + comp.neither == 2
+    assert result.pairing_errors == [] and "Paired: every cell ran the same world and seed" in md
+    assert "## Paired comparisons" in md and "| none @ 3 m/s | oracle @ 3 m/s | 2 |" in md
+    assert (tmp_path / "a" / "comparisons.csv").read_text().startswith("a,b,pairs,both,a_only,b_only")
 
 
 def test_batch_is_deterministic_whatever_the_worker_count(tmp_path: Path) -> None:
@@ -79,3 +90,24 @@ def test_trials_csv_holds_the_dt_solve_counts(tmp_path: Path) -> None:
         assert solves > 0 and 0 <= failures <= solves
         assert float(r["dt_failure_rate"]) == pytest.approx(failures / solves, abs=1e-4)
     assert "DT failure rate" in (tmp_path / "a" / "summary.md").read_text()
+
+
+def test_summarise_only_rewrites_the_summary_from_trials_csv(tmp_path: Path) -> None:
+    """A batch's trials.csv re-summarised with comparisons added to the file gives the same cells
+    and the comparison, running nothing; a file with other cells is refused."""
+    import dataclasses
+
+    from stack.runtime.batch.experiment import resummarise
+
+    plain = dataclasses.replace(SPEC, comparisons=())
+    ran = run_experiment(plain, tmp_path / "a", workers=1, keep_logs=False)
+    assert not (tmp_path / "a" / "comparisons.csv").exists()
+    again = resummarise(SPEC, tmp_path / "a")
+    assert again.cells == ran.cells
+    (comp,) = again.comparisons
+    assert comp.pairs == 2 and "re-summarised from trials.csv" in (tmp_path / "a" / "summary.md").read_text()
+    assert (tmp_path / "a" / "comparisons.csv").is_file()
+    other = parse_experiment({"name": "other", "trials": 2, "worlds": ["straight"],
+                              "cells": [{"prediction": "oracle", "v_max": 4.0}, {"prediction": "none", "v_max": 3.0}]})
+    with pytest.raises(ValueError, match="is not cell 0 of other"):
+        resummarise(other, tmp_path / "a")

@@ -149,3 +149,59 @@ def test_cell_config_overrides_reach_the_trial_config_and_bad_ones_name_the_fiel
     with pytest.raises(ConfigError, match=r"median_factor"):
         parse_experiment({"worlds": ["l_turn"], "cells": [
             {"prediction": "none", "config": {"depth_filter": {"median_factor": -1.0}}}]})
+
+
+def test_comparisons_name_cells_by_label_and_unknown_labels_are_refused() -> None:
+    base = {"worlds": ["l_turn"], "trials": 2, "cells": [
+        {"prediction": "none", "v_max": 4.0, "latency": "budget"},
+        {"prediction": "known-map", "v_max": 4.0, "latency": "budget", "label": "known"}]}
+    spec = parse_experiment({**base, "comparisons": [{"a": "none @ 4 m/s", "b": "known"}]})
+    assert [(c.a, c.b) for c in spec.comparisons] == [("none @ 4 m/s", "known")]
+    with pytest.raises(ConfigError, match=r"comparisons\[0\]: no cell is labelled 'none @ 3 m/s'.*'known'"):
+        parse_experiment({**base, "comparisons": [{"a": "none @ 3 m/s", "b": "known"}]})
+    with pytest.raises(ConfigError, match=r"comparisons\[0\]: a and b are the same cell"):
+        parse_experiment({**base, "comparisons": [{"a": "known", "b": "known"}]})
+    with pytest.raises(ConfigError, match=r"unknown key.*comparisons\[0\]\.c\b"):
+        parse_experiment({**base, "comparisons": [{"a": "known", "b": "none @ 4 m/s", "c": "x"}]})
+
+
+def test_experiment_config_reaches_every_cell_under_the_cells_own_and_keeps_labels() -> None:
+    from stack.runtime.trial import trial_config
+
+    spec = parse_experiment({"worlds": ["l_turn"], "trials": 1,
+                             "config": {"recovery": {"distance_m": 0.7, "after_s": 0.9}},
+                             "cells": [{"prediction": "none"},
+                                       {"prediction": "none", "v_max": 4.0,
+                                        "config": {"recovery": {"distance_m": 0.5}}}]})
+    (_, _, first), (_, _, second) = spec.trial_specs()
+    assert trial_config(first).recovery.distance_m == 0.7 and trial_config(first).recovery.after_s == 0.9
+    assert trial_config(second).recovery.distance_m == 0.5 and trial_config(second).recovery.after_s == 0.9
+    assert cell_label(spec.cells[0]) == "none @ 3 m/s"  # the experiment's overrides are not in the label
+    with pytest.raises(ConfigError, match=r"config\.recovery\.distanse_m"):
+        parse_experiment({"worlds": ["l_turn"], "config": {"recovery": {"distanse_m": 1.0}},
+                          "cells": [{"prediction": "none"}]})
+
+
+def test_set_assignments_parse_as_toml_values_into_nested_overrides() -> None:
+    from stack.core.config import StackConfig, parse_assignments, with_overrides
+
+    got = parse_assignments(["transcription.hold_on_failure=true", "recovery.distance_m=0.5",
+                             "rrt.max_iterations = 400", "prediction.mode=zero-shot"])
+    assert got == {"transcription": {"hold_on_failure": True}, "recovery": {"distance_m": 0.5},
+                   "rrt": {"max_iterations": 400}, "prediction": {"mode": "zero-shot"}}
+    cfg = with_overrides(StackConfig(), {k: v for k, v in got.items() if k != "prediction"})
+    assert cfg.transcription.hold_on_failure is True and cfg.recovery.distance_m == 0.5
+    for bad, message in (("recovery.distance_m", "expected SECTION.FIELD=VALUE"),
+                         ("=3", "expected SECTION.FIELD=VALUE"),
+                         ("recovery..distance_m=1", "dot-separated"),
+                         ("recovery=1", None)):
+        if message is None:  # a section set to a value: refused when checked against StackConfig
+            with pytest.raises(ConfigError, match=r"recovery"):
+                with_overrides(StackConfig(), parse_assignments([bad]))
+        else:
+            with pytest.raises(ConfigError, match=message):
+                parse_assignments([bad])
+    with pytest.raises(ConfigError, match="set twice"):
+        parse_assignments(["recovery.distance_m=1", "recovery.distance_m=2"])
+    with pytest.raises(ConfigError, match="also used as a section"):
+        parse_assignments(["a.b=1", "a.b.c=2"])

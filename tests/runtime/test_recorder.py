@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stack.core import FREE, UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
+from stack.core import FREE, OCCUPIED, UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, State
 from stack.core.config import StackConfig
 from stack.runtime.control_cycle import ControlCycle, CycleResult
 from stack.runtime.latency import LatencyRecorder
@@ -86,6 +86,27 @@ def test_shares_without_a_prediction(cycle: CycleResult) -> None:
     assert (m.unknown_share, m.predicted_share) == (1.0, 0.0)
     r.cycle(cycle, hall(), hall())
     assert metrics(r).unknown_share == 0.5
+
+
+def test_predicted_share_splits_into_occupied_and_free(cycle: CycleResult) -> None:
+    """Only predicted-occupied cells can change a plan (unknown is free to the planner): the two
+    are counted apart, and they add up to predicted_share."""
+    observed = hall(UNKNOWN)
+    planning = hall()
+    x = cycle.trajectory.states[:, 0]
+    half = float(np.median(x))  # the planning map predicts occupied beyond the trajectory's median x
+    col = int((half - ORIGIN.x) / planning.resolution)
+    data = planning.data.copy()
+    data[:, col:] = OCCUPIED
+    planning = OccupancyGrid(data, planning.resolution, ORIGIN)
+    r = recorder()
+    r.cycle(cycle, observed, planning)
+    m = metrics(r)
+    occupied = planning.values_at(cycle.trajectory.states[:, :2], outside=UNKNOWN) == OCCUPIED
+    assert 0.0 < m.predicted_occupied_share < 1.0
+    assert m.predicted_occupied_share == pytest.approx(occupied.mean())
+    assert m.predicted_free_share == pytest.approx(1.0 - occupied.mean())
+    assert m.predicted_occupied_share + m.predicted_free_share == pytest.approx(m.predicted_share)
 
 
 def test_the_writer_thread_writes_the_same_log(tmp_path: Path, cycle: CycleResult) -> None:

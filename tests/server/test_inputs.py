@@ -215,3 +215,37 @@ def test_cors_is_closed_by_default(api: TestClient) -> None:
     assert "access-control-allow-origin" not in r.headers
     r = api.get("/api/status", headers={"Origin": "http://evil.example"})
     assert "access-control-allow-origin" not in r.headers
+
+
+def test_trial_config_overrides_are_checked_and_kept(api: TestClient) -> None:
+    """POST /api/trials ``config``: StackConfig overrides, flat, validated as --set and mission files are."""
+    r = api.post("/api/trials", json={**GOOD_TRIAL, "config": {"recovery.distance_m": 0.5,
+                                                               "transcription.hold_on_failure": True}}, headers=AUTH)
+    assert r.status_code == 201, r.text
+    assert r.json()["overrides"] == {"recovery.distance_m": 0.5, "transcription.hold_on_failure": True}
+    for config, match in (({"recovery.distanse_m": 0.5}, "config.recovery.distanse_m"),
+                          ({"recovery.distance_m": "far"}, "config.recovery.distance_m must be a number"),
+                          ({"recovery": 0.5}, "string should match pattern"),
+                          ({"Recovery.distance_m": 0.5}, "string should match pattern")):
+        assert_refused(api, "POST", "/api/trials", 422, match, json={**GOOD_TRIAL, "config": config}, headers=AUTH)
+    assert_refused(api, "POST", "/api/trials", 422, "overrides are for simulated trials",
+                   json={"vehicle": "vesc", "goal": [1, 1], "config": {"recovery.distance_m": 0.5}}, headers=AUTH)
+    before = counts(api)  # a non-finite number: a 422 that names the field, with a JSON body
+    r = api.post("/api/trials", content='{"world": "straight:1", "config": {"recovery.distance_m": NaN}}',
+                 headers={**AUTH, "Content-Type": "application/json"})
+    assert r.status_code == 422 and "config" in r.text and counts(api) == before
+
+
+def test_experiment_comparisons_from_a_body_are_checked_and_reported(api: TestClient) -> None:
+    body = {"worlds": ["straight"], "trials": 1, "timeout_s": 3.0,
+            "cells": [{"prediction": "none", "v_max": 2.0}, {"prediction": "oracle", "v_max": 2.0}],
+            "comparisons": [{"a": "none @ 2 m/s", "b": "oracle @ 2 m/s"}]}
+    r = api.post("/api/experiments", json=body, headers=AUTH)
+    assert r.status_code == 201, r.text
+    exp = r.json()
+    assert exp["spec"]["comparisons"] == [{"a": "none @ 2 m/s", "b": "oracle @ 2 m/s"}]
+    (comp,) = exp["comparisons"]  # nothing finished yet: an empty table
+    assert (comp["a"], comp["pairs"], comp["mcnemar_p"]) == ("none @ 2 m/s", 0, 1.0)
+    assert_refused(api, "POST", "/api/experiments", 422, "no cell is labelled 'none @ 3 m/s'",
+                   json={**body, "comparisons": [{"a": "none @ 3 m/s", "b": "oracle @ 2 m/s"}]}, headers=AUTH)
+    api.post(f"/api/experiments/{exp['id']}/abort", headers=AUTH)

@@ -19,15 +19,18 @@ from pathlib import Path
 from typing import Any
 
 from stack.runtime.batch.holdout import check_holdout
+from stack.runtime.batch.paired import PairedComparison, compare, pairing_errors
 from stack.runtime.batch.stats import wilson_interval
 from stack.runtime.missions import ExperimentSpec, TrialSpec, cell_label
+from stack.runtime.provenance import flat_overrides
 
 log = logging.getLogger(__name__)
 
 CSV_FIELDS = ["cell", "label", "trial", "world", "prediction", "v_max", "seed", "outcome",
               "time_to_goal_s", "path_length_m", "max_speed_mps", "mean_speed_mps", "min_clearance_m",
               "duration_s", "replans", "plan_failures", "recoveries", "dt_solves", "dt_failures",
-              "dt_failure_rate", "unknown_share", "predicted_share", "realtime_factor", "mean_tracking_error_m",
+              "dt_failure_rate", "unknown_share", "predicted_share", "predicted_occupied_share",
+              "predicted_free_share", "realtime_factor", "mean_tracking_error_m",
               "max_tracking_error_m", "model", "reason", "message"]
 # A successful drive should see at most this share of its DT solves fail (the summary counts those above).
 DT_FAILURE_LIMIT = 0.05
@@ -50,6 +53,16 @@ class CellSummary:
     reasons: dict[str, int] = field(default_factory=dict)  # FailureReason value -> count, failures only
     mean_dt_failure_rate: float | None = None  # failed / all DT solves, mean over successful trials
     dt_failure_over_limit: float | None = None  # share of successful trials above DT_FAILURE_LIMIT
+
+
+@dataclass(frozen=True, slots=True)
+class ExperimentResult:
+    """What a batch gives: per-cell statistics, the file's paired comparisons, and whether every
+    cell ran the same world and seed at each trial index (``pairing_errors`` empty)."""
+
+    cells: list[CellSummary]
+    comparisons: list[PairedComparison]
+    pairing_errors: list[str]
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,10 +130,11 @@ def _run_ray(jobs: list[TrialJob], address: str | None,
 def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, executor: str = "local",
                    address: str | None = None, keep_logs: bool = True,
                    progress: Callable[[dict[str, Any]], None] | None = None,
-                   home: Path | None = None) -> list[CellSummary]:
-    """Run every trial and write trials.csv, summary.md, summary.csv and success.png to out_dir
-    (and success_vs_vmax.png for a speed sweep). Learned modes name models of data dir ``home``
-    (None: the shipped model only); every worker gets ``home`` with its job."""
+                   home: Path | None = None) -> ExperimentResult:
+    """Run every trial and write trials.csv, summary.md, summary.csv, success.png and, for the
+    file's comparisons, comparisons.csv to out_dir (and success_vs_vmax.png for a speed sweep).
+    Learned modes name models of data dir ``home`` (None: the shipped model only); every worker
+    gets ``home`` with its job."""
     out_dir.mkdir(parents=True, exist_ok=True)
     log_dir = out_dir / "logs" if keep_logs else None
     home = Path(home).resolve() if home is not None else None  # workers may run elsewhere (Ray)
@@ -138,12 +152,48 @@ def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, exe
     for r in rows:
         r["label"] = cell_label(spec.cells[r["cell"]])
     write_csv(out_dir / "trials.csv", rows)
-    cells = summarise(spec, rows)
-    write_summary(out_dir, spec, cells, wall, workers if executor == "local" else 0,
+    result = ExperimentResult(summarise(spec, rows), compare_cells(spec, rows), pairing_errors(_by_cell(rows)))
+    write_summary(out_dir, spec, result, wall, workers if executor == "local" else 0,
                   check_holdout(spec, home).line())
-    plot_summary(out_dir / "success.png", spec, cells)
-    plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, cells)
-    return cells
+    plot_summary(out_dir / "success.png", spec, result.cells)
+    plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, result.cells)
+    return result
+
+
+def resummarise(spec: ExperimentSpec, out_dir: Path, home: Path | None = None) -> ExperimentResult:
+    """Rewrite summary.md, summary.csv, comparisons.csv and the plots from out_dir/trials.csv,
+    running nothing: e.g. after adding ``[[comparisons]]`` to the file a batch ran. The file must
+    be the one that ran (the same cells in the same order); rows of cells it does not have are refused."""
+    path = out_dir / "trials.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"no {path}: run the experiment first")
+    with path.open(newline="") as f:
+        rows: list[dict[str, Any]] = [{**r, "cell": int(r["cell"]), "trial": int(r["trial"])}
+                                      for r in csv.DictReader(f)]
+    labels = [cell_label(c) for c in spec.cells]
+    for r in rows:
+        if r["cell"] >= len(labels) or r.get("label") not in (None, "", labels[r["cell"]]):
+            raise ValueError(f"{path}: cell {r['cell']} ({r.get('label')!r}) is not cell {r['cell']} of "
+                             f"{spec.name} ({labels[r['cell']] if r['cell'] < len(labels) else 'none'!r})")
+    result = ExperimentResult(summarise(spec, rows), compare_cells(spec, rows), pairing_errors(_by_cell(rows)))
+    write_summary(out_dir, spec, result, None, 0, check_holdout(spec, home).line())
+    plot_summary(out_dir / "success.png", spec, result.cells)
+    plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, result.cells)
+    return result
+
+
+def _by_cell(rows: list[dict[str, Any]]) -> dict[int, list[dict[str, Any]]]:
+    out: dict[int, list[dict[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(int(r["cell"]), []).append(r)
+    return out
+
+
+def compare_cells(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[PairedComparison]:
+    """The experiment file's ``[[comparisons]]``, each over the trials both cells ran."""
+    index = {cell_label(c): i for i, c in enumerate(spec.cells)}
+    by_cell = _by_cell(rows)
+    return [compare(c.a, by_cell.get(index[c.a], []), c.b, by_cell.get(index[c.b], [])) for c in spec.comparisons]
 
 
 def write_csv(path: Path, rows: Iterable[dict[str, Any]]) -> None:
@@ -180,17 +230,20 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
     return out
 
 
-def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary], wall_s: float,
+def write_summary(out_dir: Path, spec: ExperimentSpec, result: ExperimentResult, wall_s: float | None,
                   workers: int, holdout: str = "") -> None:
-    """summary.md (a Table-I-style table, and the held-out verdict) and summary.csv."""
+    """summary.md (a Table-I-style table, the paired comparisons, the held-out verdict),
+    summary.csv and comparisons.csv."""
+    cells = result.cells
     if spec.pairs:
         maps = sorted({str(p.map) for p in spec.pairs})
         where = f"{len(spec.pairs)} fixed routes on {len(maps)} maps ({', '.join(Path(m).stem for m in maps)})"
     else:
         where = f"worlds {', '.join(spec.worlds)} (world seeds from {spec.world_seed_offset})"
+    ran = ("re-summarised from trials.csv" if wall_s is None else f"wall time {wall_s:.1f} s"
+           + (f" with {workers} workers" if workers else "") + f" on {os.cpu_count()} CPUs")
     lines = [f"# {spec.name}", "", spec.description, "",
-             f"{spec.trials} trials per cell over {where}; wall time {wall_s:.1f} s"
-             + (f" with {workers} workers" if workers else "") + f" on {os.cpu_count()} CPUs.", "",
+             f"{spec.trials} trials per cell over {where}; {ran}.", "",
              "| cell | prediction | v_max [m/s] | success | rate | 95% Wilson CI | mean time to goal [s] | outcomes "
              f"| failure reasons | DT failure rate, mean of successes | successes above {DT_FAILURE_LIMIT:.0%} |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -202,9 +255,24 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary],
         over = f"{s.dt_failure_over_limit:.0%}" if s.dt_failure_over_limit is not None else "–"
         lines.append(f"| {s.label} | {s.prediction} | {s.v_max:g} | {s.successes}/{s.n} | {s.rate:.2f} | "
                      f"[{s.ci_low:.2f}, {s.ci_high:.2f}] | {t} | {oc} | {why} | {dt} | {over} |")
+    if spec.config:
+        given = ", ".join(f"`{k}={v}`" for k, v in flat_overrides(spec.config).items())
+        lines += ["", f"Every cell ran with the overrides {given} (under the cell's own)."]
+    lines += ["", _pairing_line(result.pairing_errors)]
+    if result.comparisons:
+        lines += ["", "## Paired comparisons", "",
+                  "Outcomes of the same trial (world and seed) in cells a and b; the exact McNemar test on "
+                  "the discordant pairs; time to goal b - a over the trials both reached the goal (mean, 95% "
+                  "bootstrap interval; negative: b is faster).", "",
+                  "| a | b | pairs | both succeed | a only | b only | neither | McNemar p "
+                  "| time to goal b - a [s] | failures of a | failures of b |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [_comparison_row(c) for c in result.comparisons]
     if holdout:
         lines += ["", holdout]
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n")
+    if result.comparisons:
+        _write_comparisons(out_dir / "comparisons.csv", result.comparisons)
     with (out_dir / "summary.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["label", "prediction", "v_max", "successes", "n", "rate", "ci_low", "ci_high",
@@ -215,6 +283,38 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, cells: list[CellSummary],
                         "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}",
                         "" if s.mean_dt_failure_rate is None else f"{s.mean_dt_failure_rate:.4f}",
                         "" if s.dt_failure_over_limit is None else f"{s.dt_failure_over_limit:.4f}"])
+
+
+def _pairing_line(errors: list[str]) -> str:
+    if not errors:
+        return "Paired: every cell ran the same world and seed at each trial index (checked on the results)."
+    shown = "; ".join(errors[:5]) + (f"; and {len(errors) - 5} more" if len(errors) > 5 else "")
+    return f"**Not paired**: {len(errors)} trials differ in world or seed between cells ({shown})."
+
+
+def _kinds(counts: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in counts.items()) or "–"
+
+
+def _comparison_row(c: PairedComparison) -> str:
+    if c.time_diff_mean_s is not None and c.time_diff_ci_s is not None:
+        t = f"{c.time_diff_mean_s:+.2f} [{c.time_diff_ci_s[0]:+.2f}, {c.time_diff_ci_s[1]:+.2f}] (n={c.time_pairs})"
+    else:
+        t = "–"
+    return (f"| {c.a} | {c.b} | {c.pairs} | {c.both} | {c.a_only} | {c.b_only} | {c.neither} | {c.mcnemar_p:.3g} "
+            f"| {t} | {_kinds(c.failures_a)} | {_kinds(c.failures_b)} |")
+
+
+def _write_comparisons(path: Path, comparisons: list[PairedComparison]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["a", "b", "pairs", "both", "a_only", "b_only", "neither", "mcnemar_p", "time_pairs",
+                    "time_diff_mean_s", "time_diff_ci_low_s", "time_diff_ci_high_s", "failures_a", "failures_b"])
+        for c in comparisons:
+            ci = c.time_diff_ci_s or ("", "")
+            w.writerow([c.a, c.b, c.pairs, c.both, c.a_only, c.b_only, c.neither, f"{c.mcnemar_p:.6g}",
+                        c.time_pairs, "" if c.time_diff_mean_s is None else f"{c.time_diff_mean_s:.4f}",
+                        *(x if x == "" else f"{x:.4f}" for x in ci), _kinds(c.failures_a), _kinds(c.failures_b)])
 
 
 def plot_summary(path: Path, spec: ExperimentSpec, cells: list[CellSummary]) -> None:
