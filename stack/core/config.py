@@ -119,7 +119,7 @@ def merge_overrides(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str
 
 
 def parse_assignments(items: list[str] | tuple[str, ...], flag: str = "--set") -> dict[str, Any]:
-    """``["governor.mode=stop_in_free", "rrt.max_iterations=400"]`` -> nested overrides; each
+    """``["transcription.hold_on_failure=true", "rrt.max_iterations=400"]`` -> nested overrides; each
     value is read as a TOML value (``true``, ``0.5``, ``[1, 2]``, ``"text"``), else as a bare string.
     The names and types are checked later, against StackConfig (``with_overrides``)."""
     import tomllib
@@ -539,6 +539,41 @@ class SmoothingConfig:
         _interval(self, "v_min", "v_max")
 
 
+GOVERNOR_MODES = ("off", "stop_in_free")
+
+
+@dataclass(frozen=True, slots=True)
+class GovernorConfig:
+    """The speed governor (not in the paper; FASTER's idea, a safe stop always inside known space,
+    applied to this pipeline): along the planned path the car can always stop before the first
+    point whose surroundings the planning map does not hold free (observed free; predicted free
+    too when prediction is on). With d that distance, v(s) is capped by the speed from which a
+    car reacting ``reaction_s`` late and braking at ``decel_mps2`` stops ``margin_m`` short of it:
+    v <= a (-t_r + sqrt(t_r^2 + 2 (d - s - margin) / a)), and the DT's speed bound by that cap at
+    the car. Unknown space stays free to RRT, the DT and recovery (the paper's optimism); only
+    speed changes. ``"off"`` is the paper (the default, for the Table I reproduction)."""
+
+    mode: str = "off"  # "off" | "stop_in_free"
+    # The replan's own latency (its budget, 0.05 s, or its measured time) and one 50 Hz tracking
+    # tick, with margin: each plan is followed until the next replaces it, and the next plans from
+    # where the car is on this one, so the map's age does not add (older maps hold less free space).
+    reaction_s: float = 0.2
+    # The DT's braking bound (-VehicleConfig.accel_min): at most it, so the DT can follow the capped
+    # profile; the car's own brake (single_track.brake_decel_max, 9 m/s^2) is the margin beyond.
+    decel_mps2: float = 2.5
+    margin_m: float = 0.3  # the stop ends this far before the first point not held free [m]
+    radius_m: float = 0.15  # a path point is held free when every cell within this is free (the car's half width) [m]
+    # Points nearer the car than this are not looked at: the camera, at its front, does not see
+    # the cells under the car, and the car stands in space it has driven through [m].
+    start_m: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.mode not in GOVERNOR_MODES:
+            raise ConfigError(f"GovernorConfig.mode must be one of {list(GOVERNOR_MODES)}, got {self.mode!r}")
+        _positive(self, "reaction_s", "decel_mps2", "radius_m")
+        _nonnegative(self, "margin_m", "start_m")
+
+
 @dataclass(frozen=True, slots=True)
 class TranscriptionConfig:
     """Direct transcription of Sec. IV-B-2/3: N = 10, H = 2 s, delta_f, R_c, 0.35 m."""
@@ -854,8 +889,13 @@ class StackConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
+    governor: GovernorConfig = field(default_factory=GovernorConfig)
 
     def __post_init__(self) -> None:
+        if self.governor.decel_mps2 > -self.vehicle.accel_min + 1e-9:
+            raise ConfigError(f"governor.decel_mps2 ({self.governor.decel_mps2}) exceeds the DT's braking bound "
+                              f"(-vehicle.accel_min = {-self.vehicle.accel_min}): the DT could not follow the capped "
+                              "speed profile")
         rec = self.recovery
         if rec.enabled and rec.speed_mps > self.vehicle.v_reverse_max:
             raise ConfigError(f"recovery.speed_mps ({rec.speed_mps}) exceeds vehicle.v_reverse_max "

@@ -28,11 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stack.core import DistanceField, OccupancyGrid, Path, Pose2D
-from stack.core.config import ClearanceConfig, RRTConfig, SmoothingConfig, StackConfig
+from stack.core.config import ClearanceConfig, GovernorConfig, RRTConfig, SmoothingConfig, StackConfig
 from stack.planning.clearance import ClearanceChecker, build_clearance, crop_grid
 from stack.planning.g2cbs import SmoothedPath, smooth
+from stack.planning.governor import govern
 from stack.planning.guide import guide_path
-from stack.planning.horizon import HorizonPoint, horizon_point
+from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
 from stack.planning.prune import prune
 from stack.planning.rrt import RRTResult, RRTStatus, admit_start, solve_rrt, warm_chain
 from stack.planning.velocity import parameterise
@@ -46,6 +47,7 @@ class PlannerConfig:
     rrt: RRTConfig = field(default_factory=RRTConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     horizon_s: float = 2.0  # H of the direct transcription [s] (TranscriptionConfig.horizon_s)
+    governor: GovernorConfig = field(default_factory=GovernorConfig)
     # Budget latency (LoopConfig.latency = "budget") assumes every stage fits its budget, so RRT
     # stops on RRTConfig.max_iterations alone: the run no longer depends on this machine's speed
     # or load (the 0.05 s wall-clock cap made "deterministic" cells differ between runs).
@@ -58,7 +60,7 @@ class PlannerConfig:
     @classmethod
     def from_stack(cls, config: StackConfig) -> PlannerConfig:
         return cls(config.clearance, config.rrt, config.smoothing, config.transcription.horizon_s,
-                   iteration_capped=config.loop.latency == "budget")
+                   config.governor, iteration_capped=config.loop.latency == "budget")
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +120,10 @@ class PlanResult:
     smoothed: SmoothedPath | None = None  # the G2CBS curve and its diagnostics
     path: Path | None = None  # dense path with kappa, v(s), t(s)
     horizon: HorizonPoint | None = None  # target H seconds ahead along ``path``
+    # the governor (GovernorConfig; None when off): free distance from the car along the path [m]
+    # (inf: free as far as it looks) and the speed cap at the car, the DT's speed bound [m/s]
+    free_m: float | None = None
+    v_cap_mps: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -183,11 +189,15 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     t3 = time.perf_counter()
     v_max = max(problem.v_max, config.smoothing.v_min * (1.0 + 1e-6))
     path = parameterise(smoothed.xy, smoothed.s, smoothed.kappa, v_max, config.smoothing.v_min)
+    free_m = v_cap = None
+    if config.governor.mode == "stop_in_free":
+        governed = govern(path, problem.grid, closest_s(path, start), v_max, config.smoothing.v_min, config.governor)
+        path, free_m, v_cap = governed.path, governed.free_m, governed.v_cap_mps
     t4 = time.perf_counter()
     target = horizon_point(path, start, config.horizon_s)
     t5 = time.perf_counter()
     timings = PlanTimings(t_clear, raw.time_s, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
-    return PlanResult(status, goal, dist, raw, timings, problem.t_s, pruned, smoothed, path, target)
+    return PlanResult(status, goal, dist, raw, timings, problem.t_s, pruned, smoothed, path, target, free_m, v_cap)
 
 
 def _reusable(previous: NDArray[np.float64] | None, start: NDArray[np.float64], goal: NDArray[np.float64],

@@ -19,6 +19,7 @@ RRT from the same state found a followable path in 2 of 3 seeds.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -61,7 +62,11 @@ class CycleResult:
         """The telemetry record of this cycle: RRT path, smoothed path, DT trajectory, statuses."""
         p = self.plan
         smoothed = p.path.xy[:: max(1, len(p.path.xy) // 200)] if p.path is not None else None
+        governor: dict[str, object] = {} if p.v_cap_mps is None else {
+            "governor_v_cap": round(p.v_cap_mps, 3),
+            "governor_free_m": round(p.free_m, 3) if p.free_m is not None and math.isfinite(p.free_m) else None}
         return {
+            **governor,
             "status": p.status.value,
             "dt_status": self.transcription.status.value if self.transcription else None,
             "rrt": p.rrt.path, "rrt_iterations": p.rrt.iterations, "warm": p.rrt.warm_started,
@@ -117,6 +122,8 @@ class ControlCycle:
         solves = failures = 0
         if result.ok and result.horizon is not None and result.path is not None:
             v_cap = float(np.clip(v_max, veh.v_min, veh.v_ceiling))
+            if result.v_cap_mps is not None:  # the governor: every knot at most its cap at the car
+                v_cap = float(np.clip(result.v_cap_mps, veh.v_min, v_cap))
             dt_result = self.solver.solve(self._problem(result.horizon, state, result, v_cap, t),
                                           self._previous_dt)
             solves, failures = 1, int(not dt_result.ok)
