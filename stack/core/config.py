@@ -566,6 +566,11 @@ class GovernorConfig:
     # Points nearer the car than this are not looked at: the camera, at its front, does not see
     # the cells under the car, and the car stands in space it has driven through [m].
     start_m: float = 0.4
+    # True: v(s) itself is capped down to the stop, so the plan the DT follows stops in free space
+    # (its goal speed at the horizon point comes from the capped profile). False: only the DT's
+    # speed bound is capped, by the speed at the car; later replans brake as the cap falls (the
+    # reaction time must then cover a replan period too). Measured in docs/results.md.
+    profile: bool = True
 
     def __post_init__(self) -> None:
         if self.mode not in GOVERNOR_MODES:

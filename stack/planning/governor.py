@@ -75,7 +75,9 @@ def govern(path: Path, grid: OccupancyGrid, s0: float, v_max: float, v_min: floa
     d = free_distance(grid, path, s0, look_ahead_m(v_max, cfg), cfg)
     if not math.isfinite(d):
         return Governed(path, d, v_max)
+    v_car = float(max(min(v_max, float(stop_speed(d, cfg))), v_min))
+    if not cfg.profile:  # the speed bound alone (GovernorConfig.profile)
+        return Governed(path, d, v_car)
     cap = np.maximum(stop_speed(d - np.maximum(path.s - s0, 0.0), cfg), v_min)
     v = np.minimum(path.v, cap)
-    capped = replace(path, v=v, t=time_along(path.s, v))
-    return Governed(capped, d, float(max(min(v_max, float(stop_speed(d, cfg))), v_min)))
+    return Governed(replace(path, v=v, t=time_along(path.s, v)), d, v_car)

@@ -96,3 +96,11 @@ def test_a_governor_braking_harder_than_the_dt_can_is_refused() -> None:
         with_overrides(StackConfig(), {"governor": {"decel_mps2": 4.0}})
     with pytest.raises(ConfigError, match="GovernorConfig.mode"):
         GovernorConfig(mode="fast")
+
+
+def test_without_the_profile_only_the_speed_bound_at_the_car_is_capped() -> None:
+    cfg = GovernorConfig(mode="stop_in_free", profile=False)
+    path = straight(4.0)
+    g = govern(path, corridor(3.0), 0.0, 4.0, 0.5, cfg)
+    assert g.path is path  # v(s) and t(s) as the paper's
+    assert g.v_cap_mps == pytest.approx(float(stop_speed(g.free_m, cfg))) and g.v_cap_mps < 4.0
