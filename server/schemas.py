@@ -9,7 +9,16 @@ from __future__ import annotations
 from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from server.tables import ExperimentState, TrialSource, TrialState
 from stack.runtime.outcome import FailureReason, Outcome
@@ -230,6 +239,10 @@ def _flat(config: Any, prefix: str = "") -> dict[str, Any]:
     return flat_overrides(config, prefix) if isinstance(config, dict) else {}
 
 
+# A spec's nested StackConfig overrides, shown flat ({"SECTION.FIELD": value}) in responses
+FlatConfig = Annotated[dict[str, ConfigScalar], BeforeValidator(_flat)]
+
+
 class MissionWorldOut(BaseModel):
     """Where a simulated trial runs (stack.runtime.missions.MissionWorld)."""
 
@@ -256,15 +269,10 @@ class TrialConfigOut(BaseModel):
     timeout_s: float = Field(description="time limit [s] (simulated; wall clock on the car)")
     latency: LatencyMode | None = Field(None, description="simulated trials: measured or budget stage latencies")
     name: str = Field("", description="the trial's label")
-    config: dict[str, ConfigScalar] = Field(default_factory=dict, description="StackConfig overrides, flat: "
-                                            "{\"SECTION.FIELD\": value}")
+    config: FlatConfig = Field(default_factory=dict, description="StackConfig overrides, flat: "
+                               "{\"SECTION.FIELD\": value}")
     hardware: dict[str, Any] | None = Field(None, description="hardware trials: the racecar.toml in effect (VESC, "
                                             "safety, mapper bridge; docs/hardware.md)")
-
-    @field_validator("config", mode="before")
-    @classmethod
-    def _flatten(cls, value: Any) -> Any:
-        return _flat(value)
 
 
 class TrialPublic(BaseModel):
@@ -423,13 +431,8 @@ class CellSpecOut(BaseModel):
     v_max: float = Field(description="the cell's speed limit [m/s]")
     label: str = Field("", description="the row name in summaries (empty: from mode, speed and overrides)")
     latency: LatencyMode = Field("measured", description="stage latencies of the cell's trials")
-    config: dict[str, ConfigScalar] = Field(default_factory=dict, description="StackConfig overrides, flat: "
-                                            "{\"SECTION.FIELD\": value}")
-
-    @field_validator("config", mode="before")
-    @classmethod
-    def _flatten(cls, value: Any) -> Any:
-        return _flat(value)
+    config: FlatConfig = Field(default_factory=dict, description="StackConfig overrides, flat: "
+                               "{\"SECTION.FIELD\": value}")
 
 
 class ComparisonOut(BaseModel):
@@ -456,13 +459,8 @@ class ExperimentSpecOut(BaseModel):
     world_seed_offset: int = Field(10_000, description="generated world i uses seed offset + i")
     timeout_s: float = Field(description="simulated time limit of each trial [s]")
     comparisons: list[ComparisonOut] = Field(default_factory=list, description="paired comparisons of cells")
-    config: dict[str, ConfigScalar] = Field(default_factory=dict, description="StackConfig overrides of every "
-                                            "cell (under each cell's own), flat: {\"SECTION.FIELD\": value}")
-
-    @field_validator("config", mode="before")
-    @classmethod
-    def _flatten(cls, value: Any) -> Any:
-        return _flat(value)
+    config: FlatConfig = Field(default_factory=dict, description="StackConfig overrides of every cell (under each "
+                               "cell's own), flat: {\"SECTION.FIELD\": value}")
 
 
 class CellSummaryOut(BaseModel):

@@ -14,6 +14,7 @@ fallback brakes at the friction limit).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -47,13 +48,16 @@ def look_ahead_m(v_max: float, cfg: GovernorConfig) -> float:
     return cfg.margin_m + v_max * cfg.reaction_s + v_max * v_max / (2.0 * cfg.decel_mps2) + cfg.radius_m
 
 
+@functools.lru_cache(maxsize=8)
 def _disc(radius_m: float, resolution: float) -> NDArray[np.float64]:
     """(K, 2) offsets of the cell centres within ``radius_m`` of a point [m]."""
     n = int(math.ceil(radius_m / resolution))
     g = np.arange(-n, n + 1) * resolution
     xx, yy = np.meshgrid(g, g)
     keep = np.hypot(xx, yy) <= radius_m + 1e-9
-    return np.stack([xx[keep], yy[keep]], axis=1)
+    out = np.stack([xx[keep], yy[keep]], axis=1)
+    out.flags.writeable = False  # cached: built once per radius and resolution, not every cycle
+    return out
 
 
 def free_distance(grid: OccupancyGrid, path: Path, s0: float, max_m: float, cfg: GovernorConfig) -> float:

@@ -152,12 +152,7 @@ def run_experiment(spec: ExperimentSpec, out_dir: Path, *, workers: int = 1, exe
     for r in rows:
         r["label"] = cell_label(spec.cells[r["cell"]])
     write_csv(out_dir / "trials.csv", rows)
-    result = ExperimentResult(summarise(spec, rows), compare_cells(spec, rows), pairing_errors(_by_cell(rows)))
-    write_summary(out_dir, spec, result, wall, workers if executor == "local" else 0,
-                  check_holdout(spec, home).line())
-    plot_summary(out_dir / "success.png", spec, result.cells)
-    plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, result.cells)
-    return result
+    return _summarise_into(out_dir, spec, rows, wall, workers if executor == "local" else 0, home)
 
 
 def resummarise(spec: ExperimentSpec, out_dir: Path, home: Path | None = None) -> ExperimentResult:
@@ -175,8 +170,14 @@ def resummarise(spec: ExperimentSpec, out_dir: Path, home: Path | None = None) -
         if r["cell"] >= len(labels) or r.get("label") not in (None, "", labels[r["cell"]]):
             raise ValueError(f"{path}: cell {r['cell']} ({r.get('label')!r}) is not cell {r['cell']} of "
                              f"{spec.name} ({labels[r['cell']] if r['cell'] < len(labels) else 'none'!r})")
+    return _summarise_into(out_dir, spec, rows, None, 0, home)
+
+
+def _summarise_into(out_dir: Path, spec: ExperimentSpec, rows: list[dict[str, Any]], wall_s: float | None,
+                    workers: int, home: Path | None) -> ExperimentResult:
+    """Statistics of ``rows``, written as summary.md/csv, comparisons.csv and the plots."""
     result = ExperimentResult(summarise(spec, rows), compare_cells(spec, rows), pairing_errors(_by_cell(rows)))
-    write_summary(out_dir, spec, result, None, 0, check_holdout(spec, home).line())
+    write_summary(out_dir, spec, result, wall_s, workers, check_holdout(spec, home).line())
     plot_summary(out_dir / "success.png", spec, result.cells)
     plot_speed_sweep(out_dir / "success_vs_vmax.png", spec, result.cells)
     return result
@@ -250,7 +251,7 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, result: ExperimentResult,
     for s in cells:
         t = f"{s.mean_time_to_goal_s:.2f}" if s.mean_time_to_goal_s is not None else "–"
         oc = ", ".join(f"{k} {v}" for k, v in sorted(s.outcomes.items()))
-        why = ", ".join(f"{k} {v}" for k, v in sorted(s.reasons.items())) or "–"
+        why = _kinds(dict(sorted(s.reasons.items())))
         dt = f"{s.mean_dt_failure_rate:.1%}" if s.mean_dt_failure_rate is not None else "–"
         over = f"{s.dt_failure_over_limit:.0%}" if s.dt_failure_over_limit is not None else "–"
         lines.append(f"| {s.label} | {s.prediction} | {s.v_max:g} | {s.successes}/{s.n} | {s.rate:.2f} | "
