@@ -336,6 +336,11 @@ class AbortPublic(BaseModel):
 # ---------------------------------------------------------------- live controls
 
 
+class AuthPublic(BaseModel):
+    ok: bool = Field(description="the bearer token is the server's")
+    detail: str = Field(description="what the check found, in a sentence")
+
+
 class EstopPublic(BaseModel):
     engaged: bool = Field(description="the e-stop latch is engaged")
     trial_id: int | None = Field(None, description="the trial that was running")

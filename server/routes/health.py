@@ -1,14 +1,16 @@
 """GET /api/health: is the server up, does the database answer, is the worker alive and answering,
 is storage healthy. ``degraded`` (still a 200: the server answers) names what is wrong in the
-``worker`` and ``storage`` fields (docs/reliability.md)."""
+``worker`` and ``storage`` fields (docs/reliability.md). GET /api/auth: is this bearer token the
+server's (the console checks a token when it is entered, before it shows it as set)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
 from sqlalchemy import text
 
-from server.deps import SessionDep, SupervisorDep
-from server.schemas import HealthPublic, StorageInfo, WorkerInfo
+from server.deps import RequireToken, SessionDep, SupervisorDep
+from server.errors import AUTH_RESPONSES
+from server.schemas import AuthPublic, HealthPublic, StorageInfo, WorkerInfo
 
 router = APIRouter(tags=["health"])
 
@@ -25,3 +27,11 @@ def health(request: Request, session: SessionDep, supervisor: SupervisorDep) -> 
     bad = (runs_worker and (worker.hung or not worker.alive)) or not storage.ok
     return HealthPublic(status="degraded" if bad else "ok", version=request.app.state.version, database="ok",
                         worker=worker, storage=storage, estop=st["estop"])
+
+
+@router.get("/auth", dependencies=[RequireToken], responses=AUTH_RESPONSES, operation_id="checkToken",
+            summary="Check a bearer token",
+            description="200 when the request's bearer token is the server's, 401 when it is missing or wrong "
+            "(counted like any wrong token: repeated ones are answered 429). Changes nothing.")
+async def check_token() -> AuthPublic:
+    return AuthPublic(ok=True, detail="the bearer token is right")

@@ -227,6 +227,8 @@ class AutonomyLoop(Generic[R]):
         self._no_plan_since: float | None = 0.0  # no usable plan since then (None: there is one)
         self._last_plan: CycleResult | None = None  # the latest cycle whose output the loop used
         self._trace: list[tuple[float, float, float]] = []  # (t, x, y) once a second: stuck or slow
+        self._estop_logged = False  # the e-stop state the log last recorded (an event at each change)
+        self._plan_failing = False  # the latest plan failed (an event when plans start failing)
 
     def run(self) -> R:
         """Run until an ending; errors of a stage end the trial as error (traceback in the message)."""
@@ -244,6 +246,9 @@ class AutonomyLoop(Generic[R]):
             metrics = self.recorder.metrics(duration_s=self.clock.now(), wall_s=time.perf_counter() - wall0,
                                             recoveries=self.cycle.recoveries, time_to_goal_s=ending.time_to_goal_s)
             result = self.platform.result(ending, metrics, self.predictor.name, self.recorder.log_path)
+            self.recorder.event(self.clock.now(), "outcome", outcome=None if ending.outcome is None
+                                else ending.outcome.value, reason=None if ending.reason is None
+                                else ending.reason.value, message=ending.message[:300])
             self.recorder.result(self.clock.now(), result.summary())
         finally:
             self.clock.close()
@@ -274,6 +279,7 @@ class AutonomyLoop(Generic[R]):
                 self._publish(t)
             for plan in self.plans.ready(t):
                 self._last_plan = plan
+                self._log_plan_state(t, plan)
                 if plan.gains is not None:  # a new plan, or the braking fallback of a failed one
                     self.active = plan
                 if plan.ok:
@@ -316,6 +322,10 @@ class AutonomyLoop(Generic[R]):
         """One 50 Hz tick: the command along the active gains (a brake without them), sent; metrics."""
         state = self.platform.state(t)
         truth = self.platform.truth()
+        if self.controls.estop != self._estop_logged:  # the operator's timeline: every engage and clear
+            self._estop_logged = self.controls.estop
+            self.recorder.event(t, "estop" if self._estop_logged else "estop_clear",
+                                speed_mps=None if truth is None else round(truth.v, 3))
         if self.platform.held() or state is None or self.active is None:
             self.cycle.tracker.reset()
             command = DriveCommand(0.0, self.command.steering_rad, brake=True)
@@ -333,6 +343,18 @@ class AutonomyLoop(Generic[R]):
             self.recorder.sample(t, truth, self.command, self.platform.clearance_m(truth, self.observed))
 
     # ------------------------------------------------------------------ controls and endings
+
+    def _log_plan_state(self, t: float, plan: CycleResult) -> None:
+        """An event when plans start failing (what failed) and when one succeeds again; not one per
+        failed replan, so that a long outage is one marker on the timeline."""
+        if plan.ok == (not self._plan_failing):
+            return
+        self._plan_failing = not plan.ok
+        if plan.ok:
+            self.recorder.event(t, "plan_ok")
+        else:
+            self.recorder.event(t, "plan_failure", status=plan.plan.status.value,
+                                dt_status=plan.transcription.status.value if plan.transcription else None)
 
     def _apply_controls(self, t: float) -> None:
         c = self.controls

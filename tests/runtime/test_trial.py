@@ -73,6 +73,26 @@ def test_estop_brakes_and_holds() -> None:
     assert speeds and max(speeds) < 0.05  # and stood still after it
 
 
+def test_the_log_records_each_estop_and_clear_and_the_outcome(tmp_path: Path) -> None:
+    controls = Controls()
+    changed: list[float] = []  # when the observer engaged or released the e-stop [s]
+
+    def watch(s: LiveStatus) -> None:
+        engage = 1.0 <= s.t_s < 2.0 or 3.0 <= s.t_s < 3.5  # two e-stops, each cleared
+        if engage != controls.estop:
+            changed.append(s.t_s)
+        controls.estop = engage
+
+    log = tmp_path / "estops.jsonl"
+    result = run_trial(TrialSpec(world=SHORT.world, v_max=3.0, timeout_s=4.0, latency="budget"), controls=controls,
+                       observer=watch, log_path=log)
+    events = [r for r in read_records(log) if r["kind"] == "event"]
+    marks = [(e["what"], e["t"]) for e in events if e["what"] in ("estop", "estop_clear")]
+    assert [w for w, _ in marks] == ["estop", "estop_clear", "estop", "estop_clear"]
+    assert len(changed) == 4 and all(0 <= t - c <= 0.021 for (_, t), c in zip(marks, changed, strict=True))  # next tick
+    assert events[-1]["what"] == "outcome" and events[-1]["outcome"] == result.outcome.value
+
+
 def test_bad_input_fails_before_anything_runs() -> None:
     with pytest.raises(UnknownNameError, match="valid:"):
         run_trial(TrialSpec(world=MissionWorld(generator="mazee", seed=0)))

@@ -308,7 +308,8 @@ class _Export:
         elif kind == "event":
             what = str(rec.get("what", "event"))
             extra = " ".join(f"{k}={v}" for k, v in rec.items() if k not in ("kind", "t", "what"))
-            self.emit(t, "/events", self.log_line(t, f"{what} {extra}".strip(), warning=what == "recovery"))
+            self.emit(t, "/events", self.log_line(t, f"{what} {extra}".strip(),
+                                                  warning=what in ("recovery", "estop", "plan_failure")))
             if what == "goal" and rec.get("goal") is not None:
                 self.emit(t, "/goal", self.goal(t, rec["goal"]))
         elif kind == "result":
