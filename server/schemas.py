@@ -425,6 +425,7 @@ class ExperimentProgress(BaseModel):
     queued: int = Field(0, description="waiting for the worker")
     running: int = Field(0, description="in the worker now")
     done: int = Field(0, description="ended")
+    not_run: int = Field(0, description="of the ended, stopped by someone (aborted, interrupted): not in the rates")
 
 
 class CellSpecOut(BaseModel):
@@ -478,7 +479,9 @@ class CellSummaryOut(BaseModel):
     ci_low: float = Field(description="95% Wilson interval, lower bound")
     ci_high: float = Field(description="95% Wilson interval, upper bound")
     mean_time_to_goal_s: float | None = Field(description="over the successful trials [s]")
-    outcomes: dict[str, int] = Field(description="trials per outcome name")
+    outcomes: dict[str, int] = Field(description="trials per outcome name (the judged ones)")
+    not_run: int = Field(0, description="trials stopped by someone (aborted, interrupted): left out of n and "
+                         "the rate, counted here")
 
 
 class PairedComparisonOut(BaseModel):

@@ -35,7 +35,7 @@ from server.specs import (
 )
 from server.tables import Experiment, ExperimentState, Trial, TrialSource, TrialState, utcnow
 from stack.core import ConfigError
-from stack.runtime.batch.experiment import compare_cells, summarise
+from stack.runtime.batch.experiment import NOT_RUN, compare_cells, summarise
 from stack.runtime.missions import ExperimentSpec, parse_experiment
 from stack.runtime.outcome import Outcome
 from stack.runtime.provenance import code_version, flat_overrides
@@ -45,7 +45,8 @@ router = APIRouter(tags=["experiments"])
 ExperimentId = Annotated[int, Path(ge=1, le=2**53, description="the experiment's id")]
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such experiment", "model": ErrorBody}}
 MAX_TRIALS = 5000  # per experiment
-CSV_HEADER = ["label", "prediction", "v_max", "successes", "n", "rate", "ci_low", "ci_high", "mean_time_to_goal_s"]
+CSV_HEADER = ["label", "prediction", "v_max", "successes", "n", "rate", "ci_low", "ci_high", "mean_time_to_goal_s",
+              "not_run"]
 
 
 def _spec(body: ExperimentCreate, settings: Settings) -> tuple[ExperimentSpec, str]:
@@ -90,6 +91,9 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
     for state, n in session.execute(select(Trial.state, func.count()).where(Trial.experiment_id == exp.id)
                                     .group_by(Trial.state)):
         counts[state] = n
+    counts["not_run"] = session.scalar(select(func.count()).select_from(Trial).where(
+        Trial.experiment_id == exp.id, Trial.state == TrialState.DONE.value,
+        func.coalesce(Trial.operator_outcome, Trial.outcome).in_(NOT_RUN))) or 0
     cells, comparisons = _summaries(session, exp)
     return ExperimentPublic(id=exp.id, name=exp.name, source=exp.source, state=exp.state, n_trials=exp.n_trials,
                             progress=ExperimentProgress(**counts), cells=cells, comparisons=comparisons,
@@ -148,7 +152,8 @@ def experiment_summary_csv(experiment_id: ExperimentId, session: SessionDep) -> 
     w.writerow(CSV_HEADER)
     for s in _summaries(session, exp)[0]:
         w.writerow([s.label, s.prediction, s.v_max, s.successes, s.n, f"{s.rate:.4f}", f"{s.ci_low:.4f}",
-                    f"{s.ci_high:.4f}", "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}"])
+                    f"{s.ci_high:.4f}", "" if s.mean_time_to_goal_s is None else f"{s.mean_time_to_goal_s:.3f}",
+                    s.not_run])
     return Response(buf.getvalue(), media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="experiment-{experiment_id}-summary.csv"'})
 

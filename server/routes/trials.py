@@ -51,7 +51,8 @@ TrialId = Annotated[int, Path(ge=1, le=2**53, description="the trial's id")]
 LOG_CHUNK = 64 * 1024
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no such trial", "model": ErrorBody}}
 TrialSort = Literal["id", "-id", "created_at", "-created_at", "v_max", "-v_max", "outcome", "-outcome",
-                    "prediction", "-prediction", "world", "-world"]
+                    "prediction", "-prediction", "world", "-world", "reason", "-reason", "state", "-state",
+                    "time_to_goal_s", "-time_to_goal_s", "max_speed_mps", "-max_speed_mps"]
 
 
 def _reason(stored: str | None) -> FailureReason | None:
@@ -150,6 +151,8 @@ def trial_query(
     state: Annotated[TrialState | None, Query(description="queued, running or done")] = None,
     prediction: Annotated[str | None, Query(max_length=100, description="the prediction mode asked for")] = None,
     world: Annotated[str | None, Query(max_length=300, description="the world's label, e.g. l_turn:3")] = None,
+    world_contains: Annotated[str | None, Query(max_length=300, description="the world's label contains this "
+                                                "(case-insensitive), e.g. building_31 for every route on it")] = None,
     vehicle: Annotated[Literal["sim", "vesc"] | None, Query(description="simulated or the real car")] = None,
     source: Annotated[TrialSource | None, Query(description="server (queued here) or cli (recorded by prednav "
                                                 "trial / experiment)")] = None,
@@ -162,7 +165,15 @@ def trial_query(
                               ] = None,
     sort: Annotated[TrialSort, Query(description="column to order by; a leading '-' for descending")] = "-id",
 ) -> TrialQuery:
+    if v_max_min is not None and v_max_max is not None and v_max_min > v_max_max:
+        raise ConfigError(f"v_max_min ({v_max_min:g}) is above v_max_max ({v_max_max:g}): no trial could match")
+    if created_after is not None and created_before is not None and \
+            _naive_utc(created_after) > _naive_utc(created_before):
+        raise ConfigError(f"created_after ({created_after.isoformat()}) is after created_before "
+                          f"({created_before.isoformat()}): no trial could match")
     conds: list[ColumnElement[bool]] = []
+    if world_contains:
+        conds.append(Trial.world.contains(world_contains, autoescape=True))
     if outcome is not None:
         conds.append(func.coalesce(Trial.operator_outcome, Trial.outcome) == outcome.value)
     state_value = state.value if state is not None else None
@@ -188,10 +199,14 @@ TrialQueryDep = Annotated[TrialQuery, Depends(trial_query)]
 
 
 def _select_trials(session: Session, q: TrialQuery, limit: int, offset: int) -> list[Trial]:
-    key = {"id": Trial.id, "created_at": Trial.created_at, "v_max": Trial.v_max, "prediction": Trial.prediction,
-           "world": Trial.world, "outcome": func.coalesce(Trial.operator_outcome, Trial.outcome)}[q.sort.lstrip("-")]
+    keys: dict[str, ColumnElement[Any]] = {
+        "id": Trial.id, "created_at": Trial.created_at, "v_max": Trial.v_max, "prediction": Trial.prediction,
+        "world": Trial.world, "outcome": func.coalesce(Trial.operator_outcome, Trial.outcome), "reason": Trial.reason,
+        "state": Trial.state, "time_to_goal_s": func.json_extract(Trial.metrics, "$.time_to_goal_s"),
+        "max_speed_mps": func.json_extract(Trial.metrics, "$.max_speed_mps")}
+    key = keys[q.sort.lstrip("-")]
     order = key.desc() if q.sort.startswith("-") else key.asc()
-    return list(session.scalars(select(Trial).where(*q.conditions).order_by(order, Trial.id.desc())
+    return list(session.scalars(select(Trial).where(*q.conditions).order_by(key.is_(None), order, Trial.id.desc())
                                 .limit(limit).offset(offset)).all())
 
 

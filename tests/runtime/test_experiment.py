@@ -83,6 +83,23 @@ def test_summary_reports_the_dt_failure_rate_of_successful_trials() -> None:
     assert oracle.mean_dt_failure_rate is None and oracle.dt_failure_over_limit is None  # no successes
 
 
+def test_aborted_and_interrupted_trials_are_left_out_of_the_rate_and_the_pairs() -> None:
+    from stack.runtime.batch.experiment import compare_cells, summarise
+
+    spec = SPEC
+    rows = [{"cell": 0, "trial": 0, "world": "w", "seed": 0, "outcome": "success", "time_to_goal_s": 5.0},
+            {"cell": 0, "trial": 1, "world": "w", "seed": 1, "outcome": "aborted"},
+            {"cell": 0, "trial": 2, "world": "w", "seed": 2, "outcome": "interrupted"},
+            {"cell": 1, "trial": 0, "world": "w", "seed": 0, "outcome": "collision"},
+            {"cell": 1, "trial": 1, "world": "w", "seed": 1, "outcome": "success", "time_to_goal_s": 6.0},
+            {"cell": 1, "trial": 2, "world": "w", "seed": 2, "outcome": "success", "time_to_goal_s": 6.0}]
+    none, oracle = summarise(spec, rows)
+    assert (none.n, none.successes, none.rate, none.not_run, none.outcomes) == (1, 1, 1.0, 2, {"success": 1})
+    assert (oracle.n, oracle.not_run) == (3, 0)
+    (c,) = compare_cells(spec, rows)
+    assert (c.pairs, c.a_only, c.b_only) == (1, 1, 0)  # only trial 0 ran to an outcome in both cells
+
+
 def test_trials_csv_holds_the_dt_solve_counts(tmp_path: Path) -> None:
     run_experiment(SPEC, tmp_path / "a", workers=1, keep_logs=False)
     for r in _rows(tmp_path / "a"):

@@ -181,10 +181,12 @@ def test_experiment_from_file_and_matrix_body(api: TestClient) -> None:
     assert all(t["realtime"] is False for t in trials)
     csv = api.get(f"/api/experiments/{e2['id']}/summary.csv")
     assert csv.headers["content-type"].startswith("text/csv")
-    assert csv.text.splitlines()[0] == "label,prediction,v_max,successes,n,rate,ci_low,ci_high,mean_time_to_goal_s"
+    assert csv.text.splitlines()[0] == ("label,prediction,v_max,successes,n,rate,ci_low,ci_high,mean_time_to_goal_s,"
+                                        "not_run")
     r = api.post(f"/api/experiments/{e2['id']}/abort", headers=AUTH).json()
-    assert r["state"] == "aborted" and r["progress"]["done"] == 6
-    assert r["cells"][0]["outcomes"] == {"aborted": 3}
+    assert r["state"] == "aborted" and r["progress"]["done"] == 6 and r["progress"]["not_run"] == 6
+    # aborted trials are no failures of the mode: out of n and the rate, counted apart
+    assert (r["cells"][0]["n"], r["cells"][0]["outcomes"], r["cells"][0]["not_run"]) == (0, {}, 3)
 
 
 def test_read_endpoints(api: TestClient) -> None:

@@ -22,6 +22,7 @@ from stack.runtime.batch.holdout import check_holdout
 from stack.runtime.batch.paired import PairedComparison, compare, pairing_errors
 from stack.runtime.batch.stats import wilson_interval
 from stack.runtime.missions import ExperimentSpec, TrialSpec, cell_label
+from stack.runtime.outcome import Outcome
 from stack.runtime.provenance import flat_overrides
 
 log = logging.getLogger(__name__)
@@ -34,6 +35,7 @@ CSV_FIELDS = ["cell", "label", "trial", "world", "prediction", "v_max", "seed", 
               "max_tracking_error_m", "model", "reason", "message"]
 # A successful drive should see at most this share of its DT solves fail (the summary counts those above).
 DT_FAILURE_LIMIT = 0.05
+NOT_RUN = frozenset({Outcome.ABORTED.value, Outcome.INTERRUPTED.value})  # stopped by someone, not judged
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,6 +55,7 @@ class CellSummary:
     reasons: dict[str, int] = field(default_factory=dict)  # FailureReason value -> count, failures only
     mean_dt_failure_rate: float | None = None  # failed / all DT solves, mean over successful trials
     dt_failure_over_limit: float | None = None  # share of successful trials above DT_FAILURE_LIMIT
+    not_run: int = 0  # trials stopped by someone (aborted, interrupted): left out of n, counted apart
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,10 +193,16 @@ def _by_cell(rows: list[dict[str, Any]]) -> dict[int, list[dict[str, Any]]]:
     return out
 
 
+def judged(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The trials that ran to an outcome of their own: an aborted or interrupted one says nothing
+    about the mode (someone stopped it), so rates and comparisons leave it out."""
+    return [r for r in rows if r.get("outcome") not in NOT_RUN]
+
+
 def compare_cells(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[PairedComparison]:
-    """The experiment file's ``[[comparisons]]``, each over the trials both cells ran."""
+    """The experiment file's ``[[comparisons]]``, each over the trials both cells ran to an outcome."""
     index = {cell_label(c): i for i, c in enumerate(spec.cells)}
-    by_cell = _by_cell(rows)
+    by_cell = _by_cell(judged(rows))
     return [compare(c.a, by_cell.get(index[c.a], []), c.b, by_cell.get(index[c.b], [])) for c in spec.comparisons]
 
 
@@ -207,10 +216,12 @@ def write_csv(path: Path, rows: Iterable[dict[str, Any]]) -> None:
 
 def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSummary]:
     """Per-cell success k/n with the 95% Wilson interval, mean time to goal and the DT failure
-    rate of the successful trials (its mean, and the share of them above DT_FAILURE_LIMIT)."""
+    rate of the successful trials (its mean, and the share of them above DT_FAILURE_LIMIT); n
+    counts the judged trials only (``not_run`` the aborted and interrupted ones)."""
     out = []
     for c, cell in enumerate(spec.cells):
-        mine = [r for r in rows if r["cell"] == c]
+        everyone = [r for r in rows if r["cell"] == c]
+        mine = judged(everyone)
         k = sum(1 for r in mine if r.get("outcome") == "success")
         n = len(mine)
         lo, hi = wilson_interval(k, n)
@@ -227,7 +238,8 @@ def summarise(spec: ExperimentSpec, rows: list[dict[str, Any]]) -> list[CellSumm
         out.append(CellSummary(cell_label(cell), cell.prediction, cell.v_max, n, k, k / n if n else 0.0,
                                lo, hi, sum(times) / len(times) if times else None, outcomes, reasons,
                                sum(rates) / len(rates) if rates else None,
-                               sum(x > DT_FAILURE_LIMIT for x in rates) / len(rates) if rates else None))
+                               sum(x > DT_FAILURE_LIMIT for x in rates) / len(rates) if rates else None,
+                               len(everyone) - len(mine)))
     return out
 
 
@@ -251,6 +263,8 @@ def write_summary(out_dir: Path, spec: ExperimentSpec, result: ExperimentResult,
     for s in cells:
         t = f"{s.mean_time_to_goal_s:.2f}" if s.mean_time_to_goal_s is not None else "–"
         oc = ", ".join(f"{k} {v}" for k, v in sorted(s.outcomes.items()))
+        if s.not_run:
+            oc += f"; not run {s.not_run} (aborted or interrupted, not in n)"
         why = _kinds(dict(sorted(s.reasons.items())))
         dt = f"{s.mean_dt_failure_rate:.1%}" if s.mean_dt_failure_rate is not None else "–"
         over = f"{s.dt_failure_over_limit:.0%}" if s.dt_failure_over_limit is not None else "–"
