@@ -92,7 +92,8 @@ def test_a_trial_log_reads_back_in_foxglove_schemas_with_one_message_per_record(
     rows = [row for r in records if r["kind"] == "poses" for row in r["rows"]]
     events = [r for r in records if r["kind"] == "event"]
     assert records[0]["schema_version"] == LOG_SCHEMA_VERSION
-    assert kinds["map"] and kinds["prediction"] and kinds["plan"] and {e["what"] for e in events} == {"v_max", "goal", "outcome"}
+    assert kinds["map"] and kinds["prediction"] and kinds["plan"]
+    assert {e["what"] for e in events} == {"v_max", "goal", "outcome"}
 
     schemas, messages, summary = read_back(exported)
     assert {t: s for t, s in schemas.items() if t in FOXGLOVE} == FOXGLOVE
