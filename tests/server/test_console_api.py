@@ -52,7 +52,8 @@ def _done(api: TestClient, world: str, outcome: str, metrics: dict[str, float] |
     full = None if metrics is None else {**dict.fromkeys(METRICS, 0.0), **metrics}
     with api.app.state.sessions() as session:  # type: ignore[attr-defined]
         t = Trial(state="done", world=world, v_max=3.0, prediction="none", seed=0, outcome=outcome,
-                  config={"v_max": 3.0, "prediction": "none", "timeout_s": 60.0}, reason=None if outcome == "success" else "no_path", metrics=full, notes="", message="")
+                  config={"v_max": 3.0, "prediction": "none", "timeout_s": 60.0}, metrics=full, notes="", message="",
+                  reason=None if outcome == "success" else "no_path")
         session.add(t)
         session.commit()
         return int(t.id)
