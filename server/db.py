@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from server.tables import Trial, TrialState, utcnow
 from stack.core import PrednavError
-from stack.runtime.outcome import Outcome
+from stack.runtime.outcome import FailureReason, Outcome
 
 log = logging.getLogger(__name__)
 
@@ -132,6 +132,7 @@ def mark_interrupted(sessions: sessionmaker[Session]) -> int:
         res = s.execute(
             update(Trial).where(Trial.state == TrialState.RUNNING.value)
             .values(state=TrialState.DONE.value, outcome=Outcome.INTERRUPTED.value, finished_at=utcnow(),
+                    reason=FailureReason.INTERRUPTED.value,
                     message="the server stopped while this trial ran; its log up to then is kept"))
         n = getattr(res, "rowcount", 0) or 0  # a CursorResult for an UPDATE (typed as Result)
     if n:

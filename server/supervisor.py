@@ -77,7 +77,7 @@ from server.safety_channel import SafetyChannel
 from server.settings import Settings
 from server.storage import Reserve, StorageError, describe, is_disk_full
 from server.tables import Experiment, ExperimentState, SafetyState, Trial, TrialState, utcnow
-from stack.runtime.outcome import FailureReason, Outcome
+from stack.runtime.outcome import INTERRUPTED_MESSAGE, FailureReason, Outcome
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +90,7 @@ HEARTBEATS_PER_TIMEOUT = 8  # the worker's heartbeat period is the hang timeout 
 ESTOP_ACK_POLL_S = 0.001  # how often an e-stop answer looks for the brake tick's acknowledgement
 NOT_DRIVING = "the trial had not started driving (its loop has not ticked): its first tick brakes"
 LOOP_ENDED = "the trial's loop had ended: it braked at its end and commands nothing more"
-SHUTDOWN_MESSAGE = "the server shut down while this trial ran; it was stopped and its log up to then is kept"
+SHUTDOWN_MESSAGE = INTERRUPTED_MESSAGE  # the loop's own, for a trial the worker could not end itself
 
 
 class WorkerUnavailable(RuntimeError):
@@ -553,9 +553,7 @@ class Supervisor:
                 self.hub.publish({"type": "trial", "trial_id": trial_id, "state": TrialState.RUNNING.value})
             case Finished(trial_id=trial_id, summary=s):
                 outcome = s["outcome"]  # None: a hardware trial awaiting the operator's outcome (server/hardware.py)
-                message = str(s.get("message") or "")
-                if self._draining and outcome == Outcome.ABORTED.value:  # stopped by the shutdown, not by anyone
-                    outcome, message = Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE
+                message = str(s.get("message") or "")  # a shutdown's Stop ends it as interrupted (worker.py)
                 reason = s.get("reason")
                 self._finish(Result(trial_id, None if outcome is None else str(outcome), message,
                                     {k: v for k, v in s.items() if k not in SUMMARY_DROP}, s.get("model"),
@@ -724,7 +722,8 @@ class Supervisor:
         cur = self._current
         if self._draining:  # the shutdown stopped it: whatever still ran was interrupted, not an error
             if cur is not None:
-                self._finish(Result(cur.trial_id, Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE, None, None))
+                self._finish(Result(cur.trial_id, Outcome.INTERRUPTED.value, SHUTDOWN_MESSAGE, None, None,
+                                    FailureReason.INTERRUPTED.value))
             self.replies.cancel_all()
             return
         log.error("worker process %s died (exit code %s)%s", self.worker_pid, code,

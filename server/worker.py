@@ -231,7 +231,7 @@ def apply_request(msg: object, events: Outbox, jobs: Jobs, state: _State) -> Rep
         case Stop():
             jobs.put(None)
             if trial is not None:
-                trial.controls.abort = True
+                trial.controls.interrupt = True  # ends as interrupted, in its log as in the database
             return None
         case Estop(seq=seq):
             if trial is None:

@@ -43,7 +43,7 @@ from stack.core.interfaces import MapPredictor
 from stack.planning.planner import PlanStatus
 from stack.runtime.control_cycle import ControlCycle, CycleResult
 from stack.runtime.latency import LatencyRecorder
-from stack.runtime.outcome import FailureReason, Outcome, TrialMetrics
+from stack.runtime.outcome import INTERRUPTED_MESSAGE, FailureReason, Outcome, TrialMetrics
 from stack.runtime.recorder import BRAKE, LiveStatus, MapUpdate, TrialRecorder
 
 __all__ = ["AutonomyLoop", "Clock", "Controls", "Ending", "LiveStatus", "MapUpdate", "Platform", "Sighting",
@@ -73,6 +73,7 @@ class Controls:
 
     def __init__(self) -> None:
         self.abort = False
+        self.interrupt = False
         self.estop = False
         self.end = False
         self.v_max: float | None = None
@@ -366,6 +367,8 @@ class AutonomyLoop(Generic[R]):
             self.recorder.event(t, "goal", goal=list(self.goal_xy))
 
     def _requested(self, t: float) -> Ending | None:
+        if self.controls.interrupt:
+            return Ending(Outcome.INTERRUPTED, INTERRUPTED_MESSAGE, reason=FailureReason.INTERRUPTED)
         if self.controls.abort:
             return Ending(Outcome.ABORTED, "aborted by request", reason=FailureReason.ABORTED)
         if self.controls.end:

@@ -7,7 +7,7 @@ from enum import StrEnum
 
 
 class Outcome(StrEnum):
-    """How a trial ended. ``interrupted`` is set by the server for a trial whose process died."""
+    """How a trial ended. ``interrupted``: the server shut down (or died) while it ran."""
 
     SUCCESS = "success"  # reached the goal within the goal tolerance, no collision
     COLLISION = "collision"  # the footprint touched an obstacle of the ground truth
@@ -15,7 +15,10 @@ class Outcome(StrEnum):
     PLANNER_FAILURE = "planner_failure"  # no feasible plan for too long while stopped
     ABORTED = "aborted"  # an operator or script stopped it
     ERROR = "error"  # a stage raised; the traceback is in the log
-    INTERRUPTED = "interrupted"  # the process hosting it died
+    INTERRUPTED = "interrupted"  # the server hosting it shut down or died
+
+
+INTERRUPTED_MESSAGE = "the server shut down while this trial ran; it was stopped and its log up to then is kept"
 
 
 class FailureReason(StrEnum):
@@ -36,6 +39,7 @@ class FailureReason(StrEnum):
     COLLISION_KNOWN_WALL = "collision_known_wall"
     COLLISION_UNKNOWN_WALL = "collision_unknown_wall"
     ABORTED = "aborted"  # aborted, or ended by the operator
+    INTERRUPTED = "interrupted"  # the server shut down (or died) while it ran: nobody judged it
     STAGE_ERROR = "stage_error"  # a stage raised (traceback in the message)
     WATCHDOG = "watchdog"  # the car's watchdog tripped (stalled loop, lost VESC link)
     MAPPER_LOST = "mapper_lost"  # no pose or map from the external mapper

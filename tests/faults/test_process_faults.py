@@ -6,6 +6,7 @@ operator last set it (fault_helpers.check_invariants); docs/reliability.md state
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -25,6 +26,8 @@ from fault_helpers import (
     committed_rows,
     wait_for,
 )
+
+from stack.runtime.outcome import INTERRUPTED_MESSAGE
 
 
 @pytest.fixture
@@ -193,6 +196,10 @@ def test_sigterm_interrupts_the_running_trial_and_keeps_the_queue(srv: LiveServe
     check_invariants(srv.home / "prednav.sqlite", before, estop=False, api_estop=None)
 
     srv.start()  # the queue runs on at the next start, each trial once
+    t = srv.trial(tid)  # the record, its metrics and its log say the same: interrupted, not "aborted by request"
+    assert (t["reason"], t["metrics"]["outcome"], t["message"]) == ("interrupted", "interrupted", INTERRUPTED_MESSAGE)
+    last = json.loads(srv.client.get(f"/api/trials/{tid}/log").text.splitlines()[-1])
+    assert (last["kind"], last["outcome"], last["reason"]) == ("result", "interrupted", "interrupted"), last
     for q in queued:
         t = srv.wait_done(q)
         assert t["automatic_outcome"] not in (None, "error", "interrupted"), t
