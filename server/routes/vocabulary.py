@@ -27,7 +27,7 @@ OUTCOME_DESCRIPTIONS: dict[Outcome, str] = {
     Outcome.PLANNER_FAILURE: "no feasible plan for too long while stopped",
     Outcome.ABORTED: "an operator or a script stopped the trial",
     Outcome.ERROR: "a stage raised an exception; the message holds the traceback",
-    Outcome.INTERRUPTED: "the server stopped (or its worker died) while the trial ran; set by the server only",
+    Outcome.INTERRUPTED: "the server stopped (or its worker died) while the trial ran; nobody judged it",
 }
 REASON_DESCRIPTIONS: dict[FailureReason, str] = {
     FailureReason.NO_PATH: "planner failure: RRT found no path on the planning map",
@@ -40,6 +40,7 @@ REASON_DESCRIPTIONS: dict[FailureReason, str] = {
     FailureReason.COLLISION_KNOWN_WALL: "collision with a wall on the map the car planned on",
     FailureReason.COLLISION_UNKNOWN_WALL: "collision with a wall that map held unknown (planned through as free)",
     FailureReason.ABORTED: "aborted, or ended by the operator",
+    FailureReason.INTERRUPTED: "the server shut down or died while it ran (left out of experiment rates)",
     FailureReason.STAGE_ERROR: "a stage raised an exception (the message holds the traceback)",
     FailureReason.WATCHDOG: "the car's watchdog tripped (a stalled loop, a lost VESC link)",
     FailureReason.MAPPER_LOST: "no pose or map from the external mapper",
