@@ -3,7 +3,9 @@
 Messages are JSON objects with a ``type``: ``status`` (the snapshot of GET /api/status, sent
 first and then every replan), ``trial`` (a trial started or ended), ``estop`` / ``estop_ack``,
 and with ``?maps=true`` also ``maps`` (observed and planning grids as PNG, at most 1 Hz).
-An idle stream sends ``ping`` (WebSocket) or a comment (SSE) every 15 s.
+An idle WebSocket sends ``ping`` every 0.5 s, so that a browser can tell a silent server from a
+lost one within a second (the console greys out its values after 2 s without a message); an
+idle SSE stream sends a comment every 15 s.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from server.schemas import StatusPublic
 router = APIRouter(tags=["stream"])
 log = logging.getLogger(__name__)
 
-KEEPALIVE_S = 15.0
+KEEPALIVE_S = 15.0  # SSE
+WS_PING_S = 0.5  # WebSocket: the console's "connection lost" watchdog counts on it
 
 
 def _first(app: Any, maps: bool) -> list[Message]:
@@ -36,15 +39,16 @@ def _first(app: Any, maps: bool) -> list[Message]:
     return out
 
 
-async def _messages(hub: Hub, first: list[Message], maps: bool) -> AsyncIterator[Message | None]:
-    """First messages, then the hub's; None when nothing came for KEEPALIVE_S."""
+async def _messages(hub: Hub, first: list[Message], maps: bool,
+                    keepalive_s: float = KEEPALIVE_S) -> AsyncIterator[Message | None]:
+    """First messages, then the hub's; None when nothing came for ``keepalive_s``."""
     q = hub.subscribe()
     try:
         for m in first:
             yield m
         while True:
             try:
-                msg = await asyncio.wait_for(q.get(), KEEPALIVE_S)
+                msg = await asyncio.wait_for(q.get(), keepalive_s)
             except TimeoutError:
                 yield None
                 continue
@@ -67,7 +71,7 @@ async def stream_ws(websocket: WebSocket, maps: bool = False) -> None:
         return
     await websocket.accept()
     try:
-        async for msg in _messages(websocket.app.state.hub, _first(websocket.app, maps), maps):
+        async for msg in _messages(websocket.app.state.hub, _first(websocket.app, maps), maps, WS_PING_S):
             await websocket.send_json(msg if msg is not None else {"type": "ping"})
     except WebSocketDisconnect:
         return

@@ -102,7 +102,8 @@ def test_a_bad_v_max_is_refused_with_the_servers_message(page: Any, server: Serv
 
 def test_a_wrong_token_is_reported_and_nothing_changes(page: Any, server: Server) -> None:
     page.goto(f"{server.url}/#/run")
-    page.evaluate("sessionStorage.setItem('prednav.token', 'not-the-token')")
+    page.locator("#token-btn[data-state=ok]").wait_for()  # the stored token was checked at start-up
+    page.evaluate("sessionStorage.setItem('prednav.token', 'not-the-token')")  # then changed behind its back
     page.locator("#world-note").filter(has_text="straight:3").wait_for()
     page.click("#start-btn")
     page.locator("#banner").filter(has_text="failed (401): wrong bearer token").wait_for()

@@ -1,7 +1,10 @@
 // The operator console: hash router, header (run state, token, e-stop), and the pages.
-// E-stop: the red button in the header of every page, or the Esc key anywhere (even in a field).
+// E-stop: the red button in the header of every page, or the Esc key anywhere (even in a field);
+// estop.js sends it and keeps sending it until the server has it.
 
-import { askToken, get, getToken, onTokenChange, post, setToken, showError, showInfo } from "./api.js";
+import { askToken, get, getToken, onTokenChange, post, setToken, showError, showInfo, tokenStatus,
+         verifyStoredToken } from "./api.js";
+import { deliveredInfo, engage, initEstop } from "./estop.js";
 import { bus, live, startLive } from "./live.js";
 import * as experiments from "./pages/experiments.js";
 import * as history from "./pages/history.js";
@@ -40,6 +43,7 @@ async function route() {
   const main = document.getElementById("page");
   main.replaceChildren();
   main.dataset.page = nav;
+  window.scrollTo(0, 0); // a new page starts at its top (Start lands on Live with the map in view)
   try {
     cleanup = (await page.mount(main, { args, query, config })) || null;
   } catch (e) {
@@ -49,35 +53,28 @@ async function route() {
 
 // ------------------------------------------------------------------ e-stop
 
-let estopBusy = false;
-
-export async function estop() {
-  if (estopBusy) return;
-  estopBusy = true;
-  const btn = document.getElementById("estop");
-  btn.classList.add("pressed");
-  if (!getToken()) showError("E-STOP not sent yet: it needs the API token; enter it and the e-stop goes out");
-  try {
-    const r = await post("/estop");
-    showInfo(r.acknowledged ? `E-stop engaged: trial ${r.trial_id} braking (${r.latency_ms?.toFixed(0)} ms)`
-                            : "E-stop engaged: nothing new starts until it is cleared");
-  } catch { /* banner shown */ } finally {
-    estopBusy = false;
-    btn.classList.remove("pressed");
-    renderHeader(live.status);
-  }
-}
+/** Engage the e-stop (kept for pages that call it). */
+export const estop = engage;
 
 async function clearEstop() {
   try { await post("/estop/clear"); showInfo("E-stop cleared"); } catch { /* banner shown */ }
 }
 
+let lostSince = null;
+
 function renderHeader(s) {
   const el = document.getElementById("runstate");
   const engaged = !!(s && s.estop);
   document.body.classList.toggle("estopped", engaged);
-  document.getElementById("estop-clear").hidden = !engaged;
+  document.getElementById("estop-clear").classList.toggle("gone", !engaged); // keeps its place: E-STOP never moves
+  document.getElementById("estop-clear").disabled = !engaged;
   document.getElementById("estop").classList.toggle("engaged", engaged);
+  if (!live.connected && lostSince !== null) {
+    const was = s && s.state === "running" ? `running #${s.trial_id}` : (s ? s.state : "unknown");
+    el.textContent = `CONNECTION LOST · state unknown (last seen: ${was})`;
+    el.dataset.state = "lost";
+    return;
+  }
   if (!s) { el.textContent = "server: no answer"; el.dataset.state = "down"; return; }
   const parts = [];
   if (engaged) parts.push("E-STOP ENGAGED");
@@ -91,15 +88,42 @@ function renderHeader(s) {
   el.dataset.state = engaged ? "estop" : s.state;
 }
 
-function renderToken(token) {
+function renderToken() {
   const b = document.getElementById("token-btn");
-  b.textContent = token ? "Token ✓" : "Token: not set";
-  b.classList.toggle("missing", !token);
-  b.title = token ? "API token set for this tab (click to change or forget)" : "Enter the API token";
+  const st = tokenStatus();
+  b.textContent = { ok: "Token ✓", unverified: "Token: unchecked", unset: "Token: not set" }[st] || "Token";
+  b.dataset.state = st;
+  b.classList.toggle("missing", st !== "ok");
+  b.title = { ok: "the server took this tab's API token (click to change or forget)",
+              unverified: "a token is stored but the server has not confirmed it yet (click to change)",
+              unset: "Enter the API token" }[st] || "";
+}
+
+/** The stream is lost: a full-width bar within a second, stale values greyed out. */
+function renderConnection(up) {
+  const bar = document.getElementById("conn-lost");
+  if (up) {
+    lostSince = null;
+    bar.hidden = true;
+    document.body.classList.remove("stale");
+  } else {
+    if (lostSince === null) lostSince = Date.now();
+    bar.hidden = false;
+    document.body.classList.add("stale");
+  }
+  renderHeader(live.status);
+}
+
+function tickConnection() {
+  if (lostSince === null) return;
+  const last = live.lastMessageAt ? new Date(live.lastMessageAt).toLocaleTimeString() : "never";
+  document.getElementById("conn-lost-detail").textContent =
+    `no word from the server for ${((Date.now() - (live.lastMessageAt || lostSince)) / 1000).toFixed(0)} s ` +
+    `(last update ${last}); the values below are stale; reconnecting …`;
 }
 
 async function init() {
-  document.getElementById("estop").addEventListener("click", estop);
+  initEstop({ delivered: (body, ms) => { deliveredInfo(body, ms); renderHeader(live.status); } });
   document.getElementById("estop-clear").addEventListener("click", clearEstop);
   document.getElementById("token-btn").addEventListener("click", async () => {
     if (getToken() && !confirm("Change the API token? (Cancel keeps it; OK asks for a new one)")) return;
@@ -109,13 +133,15 @@ async function init() {
   // Esc engages the e-stop on every page, before anything else sees the key (fields included).
   window.addEventListener("keydown", (ev) => {
     if (ev.key === "Escape") {
-      ev.preventDefault(); // keeps an open token dialog open: the e-stop is sent once the token is in
-      estop();
+      ev.preventDefault();
+      engage();
     }
   }, { capture: true });
   onTokenChange(renderToken);
-  renderToken(getToken());
+  renderToken();
   bus.addEventListener("status", (ev) => renderHeader(ev.detail));
+  bus.addEventListener("connection", (ev) => renderConnection(ev.detail));
+  setInterval(tickConnection, 500);
   try {
     Object.assign(config, await get("/console", { quiet: true }));
   } catch { showError("GET /api/console failed: limits unknown (v_max ceiling assumed 6 m/s)"); }
@@ -123,9 +149,11 @@ async function init() {
     await loadVocabulary(); // outcome and state names for the pages' lists, from the server's enums
   } catch { showError("GET /api/vocabulary failed: the outcome and state lists are empty"); }
   startLive();
+  setTimeout(() => { if (!live.connected && lostSince === null) renderConnection(false); }, 2000); // never connected
   window.addEventListener("hashchange", route);
   await route();
-  if (!getToken()) askToken("Enter the API token once for this browser session.");
+  if (getToken()) verifyStoredToken();
+  else askToken("Enter the API token once for this browser session.");
 }
 
 init();

@@ -88,6 +88,18 @@ export class MapView {
     ctx.closePath(); ctx.fill(); ctx.stroke();
   }
 
+  /** An event marker: a small square with a short label. */
+  flag(ctx, x, y, color, text) {
+    const [u, v] = this.toPixel(x, y);
+    ctx.fillStyle = color; ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5;
+    ctx.fillRect(u - 5, v - 5, 10, 10); ctx.strokeRect(u - 5, v - 5, 10, 10);
+    if (text) {
+      ctx.font = "11px system-ui, sans-serif"; ctx.textAlign = "left"; ctx.textBaseline = "bottom";
+      ctx.lineWidth = 3; ctx.strokeStyle = "rgba(255,255,255,0.85)"; ctx.strokeText(text, u + 7, v - 3);
+      ctx.fillStyle = color; ctx.fillText(text, u + 7, v - 3);
+    }
+  }
+
   ring(ctx, x, y, color, rPx = 8) {
     const [u, v] = this.toPixel(x, y);
     ctx.strokeStyle = color; ctx.lineWidth = 3;

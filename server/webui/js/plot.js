@@ -39,9 +39,23 @@ export function prepare(canvas) {
   return [ctx, w, h];
 }
 
+/** How each timeline event is drawn: colour and a short label (plots and maps alike). */
+export const EVENT_STYLE = {
+  estop: ["#d0021b", "E-STOP"], estop_clear: ["#1b8a3a", "clear"], goal: ["#e07000", "goal"],
+  v_max: ["#7a3fbf", "v_max"], recovery: ["#a05a00", "recovery"], plan_failure: ["#555", "no plan"],
+  plan_ok: ["#7a7a7a", "plan"], outcome: ["#111", "end"],
+};
+
+/** A trace / log event ({t, what, detail}) as a plot marker. */
+export function markerOf(e) {
+  const [color, label] = EVENT_STYLE[e.what] || ["#888", e.what];
+  return { x: e.t, color, label, what: e.what, title: `${label} ${e.detail || ""}`.trim() };
+}
+
 /**
  * Line plot. ``opts``: series [{points: [[x, y], ...], color, label, dash, width}], xLabel, yLabel,
- * optional xMin/xMax/yMin/yMax, empty (text drawn when there is no data).
+ * optional xMin/xMax/yMin/yMax, markers [{x, color, label}] (vertical lines: the event timeline),
+ * cursor (an x drawn as a line: the time scrubber), empty (text drawn when there is no data).
  */
 export function linePlot(canvas, opts) {
   const [ctx, w, h] = prepare(canvas);
@@ -85,8 +99,25 @@ export function linePlot(canvas, opts) {
     s.points.forEach(([x, y], i) => (i ? ctx.lineTo(X(x), Y(y)) : ctx.moveTo(X(x), Y(y))));
     ctx.stroke();
   }
+  ctx.setLineDash([3, 3]);
+  ctx.lineWidth = 1;
+  ctx.textAlign = "left"; ctx.textBaseline = "top";
+  let lastLabelX = -Infinity;
+  for (const m of opts.markers || []) {
+    if (m.x < xMin || m.x > xMax) continue;
+    ctx.strokeStyle = m.color; ctx.beginPath(); ctx.moveTo(X(m.x), pad.t); ctx.lineTo(X(m.x), h - pad.b); ctx.stroke();
+    if (X(m.x) - lastLabelX > 40) { ctx.fillStyle = m.color; ctx.fillText(m.label, X(m.x) + 2, pad.t + 1); lastLabelX = X(m.x); }
+  }
+  ctx.setLineDash([]);
+  if (opts.cursor != null && opts.cursor >= xMin && opts.cursor <= xMax) {
+    ctx.strokeStyle = "#000"; ctx.lineWidth = 1.5;
+    ctx.beginPath(); ctx.moveTo(X(opts.cursor), pad.t); ctx.lineTo(X(opts.cursor), h - pad.b); ctx.stroke();
+  }
   ctx.restore();
   ctx.setLineDash([]);
+  // what was drawn, for tests and tools: markers, the axes' ranges, the first series' points
+  canvas.dataset.markers = String((opts.markers || []).length);
+  Object.assign(canvas.dataset, { xMin: String(xMin), yMin: String(yMin), points: String(series[0]?.points.length || 0) });
   let lx = pad.l + 8;
   ctx.textAlign = "left"; ctx.textBaseline = "middle";
   for (const s of series) {

@@ -1,5 +1,6 @@
-// History: trials filtered (outcome, state, prediction, world, v_max range, dates, experiment),
-// sorted by a column (server-side), paginated. A row opens the trial's detail page. Each row says
+// History: trials filtered (outcome, state, prediction, a part of the world's name, v_max range,
+// dates, experiment; contradictory ranges are refused with a message), sorted by any column shown
+// (server-side), paginated. A row opens the trial's detail page. Each row says
 // why a trial failed (its reason, beside the outcome); above the table, failures counted by reason
 // over the listed trials.
 
@@ -10,7 +11,7 @@ import { describeOutcome, describeReason, FAILURE_REASONS, OUTCOMES, TRIAL_STATE
 const COLUMNS = [
   ["id", "#", "id"], ["created_at", "date", "created_at"], ["world", "world", "world"],
   ["prediction", "prediction", "prediction"], ["v_max", "v_max [m/s]", "v_max"], ["outcome", "outcome", "outcome"],
-  [null, "reason"], [null, "time to goal [s]"], [null, "max speed [m/s]"], [null, "state"],
+  ["reason", "reason"], ["time_to_goal_s", "time to goal [s]"], ["max_speed_mps", "max speed [m/s]"], ["state", "state"],
 ];
 
 const saved = { sort: "-id", limit: 25, offset: 0, filters: {} }; // kept while the tab lives
@@ -40,7 +41,9 @@ export async function mount(root, { query: hashQuery }) {
     .map((o) => h("option", { value: o, selected: f.state === o }, o || "any")));
   const prediction = h("select", { id: "f-prediction" }, h("option", { value: "" }, "any"),
                        models.map((m) => h("option", { value: m.id, selected: f.prediction === m.id }, m.id)));
-  const world = h("input", { id: "f-world", type: "text", placeholder: "e.g. straight:3", value: f.world || "" });
+  const world = h("input", { id: "f-world", type: "search", placeholder: "part of the name, e.g. building_31",
+                             value: f.world || "" });
+  const formError = h("p", { id: "filter-error", class: "error-text", role: "alert" });
   const vmin = h("input", { id: "f-vmin", type: "number", step: 0.1, min: 0, value: f.v_max_min || "" });
   const vmax = h("input", { id: "f-vmax", type: "number", step: 0.1, min: 0, value: f.v_max_max || "" });
   const after = h("input", { id: "f-after", type: "date", value: f.after || "" });
@@ -55,18 +58,30 @@ export async function mount(root, { query: hashQuery }) {
     field("Outcome", outcome), field("State", state), field("Prediction", prediction), field("World", world),
     field("v_max ≥", vmin), field("v_max ≤", vmax), field("Created from", after), field("Created until", before),
     field("Experiment", exp),
-    h("div", { class: "row actions" }, h("button", { type: "submit", class: "primary" }, "Apply"),
+    h("div", { class: "row actions" }, formError, h("button", { type: "submit", class: "primary" }, "Apply"),
       h("button", { type: "button", onclick: () => { saved.filters = {}; saved.offset = 0; location.hash = "#/history"; reload(true); } },
         "Reset")));
 
   function apply() {
+    const problem = rangeProblem();
+    formError.textContent = problem;
+    if (problem) return; // nothing changes: the list stays as it was
     saved.filters = { outcome: outcome.value, state: state.value, prediction: prediction.value, world: world.value.trim(),
                       v_max_min: vmin.value, v_max_max: vmax.value, after: after.value, before: before.value,
                       experiment_id: exp.value };
     saved.offset = 0;
     load();
   }
+  function rangeProblem() {
+    const lo = vmin.value === "" ? null : +vmin.value, hi = vmax.value === "" ? null : +vmax.value;
+    if (lo !== null && hi !== null && lo > hi) return `v_max ≥ ${lo} and ≤ ${hi} cannot both hold: no trial could match`;
+    if (after.value && before.value && after.value > before.value) {
+      return `created from ${after.value} until ${before.value}: the range ends before it starts`;
+    }
+    return "";
+  }
   function reload(clear) {
+    formError.textContent = "";
     if (clear) for (const el of [outcome, state, prediction, world, vmin, vmax, after, before, exp]) el.value = "";
     load();
   }
@@ -75,7 +90,7 @@ export async function mount(root, { query: hashQuery }) {
   let pending = false; // a listed trial is queued or running: refresh the page now and then
   async function load() {
     const q = saved.filters;
-    const params = { outcome: q.outcome, state: q.state, prediction: q.prediction, world: q.world,
+    const params = { outcome: q.outcome, state: q.state, prediction: q.prediction, world_contains: q.world,
                      v_max_min: q.v_max_min, v_max_max: q.v_max_max, experiment_id: q.experiment_id,
                      created_after: q.after ? new Date(`${q.after}T00:00:00`).toISOString() : "",
                      created_before: q.before ? new Date(`${q.before}T23:59:59`).toISOString() : "",

@@ -1,11 +1,13 @@
 // Live: run state, speed, v_max (changeable), distance to goal, stage rates and latencies, the
 // embedded viser 3D view, a 2D map with the car, and a speed-vs-time plot fed by /api/stream.
+// The plot, track and event markers come from live.js's ``trace``: they survive page changes
+// and reloads.
 
 import { get, put, showInfo } from "../api.js";
 import { card, field, h, num } from "../dom.js";
-import { bus, live, viewerInfo } from "../live.js";
+import { bus, live, trace, viewerInfo } from "../live.js";
 import { loadBitmap, MapView } from "../mapview.js";
-import { linePlot } from "../plot.js";
+import { linePlot, markerOf } from "../plot.js";
 import { abortRunning } from "./run.js";
 
 export async function mount(root, { config }) {
@@ -31,21 +33,17 @@ export async function mount(root, { config }) {
       card("Run", stats, ended, h("div", { class: "row actions" }, abortBtn),
         field(`v_max of the running trial [m/s] (ceiling ${config.v_max_ceiling})`,
               h("div", { class: "row tight" }, vRange, vNum, applyV))),
-      card("Speed", plot),
+      card("Speed", plot, h("p", { class: "hint" }, "markers: e-stops, clears, goal and v_max changes, recoveries, plan failures")),
       card("Stages", h("p", { class: "hint" }, "latest compute time per stage [ms] of the running (or the last) trial"), stages)),
     h("div", { class: "stack" },
-      card("3D view (viser)", viewer),
       card("Map", h("div", { class: "mapwrap" }, mapCanvas),
         h("label", { class: "inline" }, clickGoal, " a click on the map sends the car a new goal (PUT /api/goal)"),
-        h("p", { class: "hint" }, "black arrow: car · orange: the car's track · blue: latest plan · red ring: goal")))));
+        h("p", { class: "hint" }, "black arrow: car · orange: the car's track · purple: latest plan · red ring: goal")),
+      card("3D view (viser)", viewer))));
 
   // ---------------------------------------------------------------- state
   let trialId = null;
-  let speed = []; // [[t_s, v], ...] of the current trial
-  let vmaxLine = [];
-  let track = [];
   let mapFor = null;
-  let last = null; // the latest snapshot of the current (or just ended) trial: the map and stages keep it
 
   async function loadMap(id) {
     mapFor = id;
@@ -58,9 +56,10 @@ export async function mount(root, { config }) {
   }
 
   view.overlay = (ctx, v) => {
-    const s = last;
-    v.polyline(ctx, track, "#f08000", 2);
-    if (s && s.path) v.polyline(ctx, s.path, "#2060ff", 2);
+    const s = trace.last;
+    v.polyline(ctx, trace.track, "#f08000", 2);
+    if (s && s.path) v.polyline(ctx, s.path, "#8a2be2", 2);
+    for (const e of trace.events) if (e.x != null) { const m = markerOf(e); v.flag(ctx, e.x, e.y, m.color, m.label); }
     if (s && s.goal) v.ring(ctx, s.goal[0], s.goal[1], "#e00000", 9);
     if (s && s.pose) v.arrow(ctx, s.pose.x, s.pose.y, s.pose.yaw, "#111", 12);
   };
@@ -71,20 +70,13 @@ export async function mount(root, { config }) {
 
   function render(s) {
     const running = s && s.state === "running";
-    if (running && s.trial_id !== trialId) {
-      trialId = s.trial_id; speed = []; vmaxLine = []; track = []; last = null;
-      if (s.v_max) { vNum.value = s.v_max; vRange.value = Math.min(s.v_max, config.v_max_ceiling); }
+    if (trace.trialId !== null && trace.trialId !== trialId) {
+      trialId = trace.trialId;
+      const v = running ? s.v_max : null;
+      if (v) { vNum.value = v; vRange.value = Math.min(v, config.v_max_ceiling); }
       loadMap(trialId);
     }
-    if (running && s.pose) last = s;
-    if (running && s.t_s != null) {
-      const prev = speed[speed.length - 1];
-      if (!prev || s.t_s > prev[0]) {
-        if (s.speed_mps != null) speed.push([s.t_s, s.speed_mps]);
-        if (s.v_max != null) vmaxLine.push([s.t_s, s.v_max]);
-        if (s.pose) track.push([s.pose.x, s.pose.y]);
-      }
-    }
+    const last = trace.last;
     const rows = [
       ["State", s ? (s.estop ? `${s.state} (E-STOP engaged)` : s.state) : "no answer"],
       ["Trial", trialId ? h("a", { href: `#/trials/${trialId}` }, `#${trialId}`) : "—"],
@@ -104,15 +96,18 @@ export async function mount(root, { config }) {
     stages.replaceChildren(h("thead", {}, h("tr", {}, h("th", {}, "stage"), h("th", { class: "num" }, "ms"))),
       h("tbody", {}, st.length ? st.map(([k, v]) => h("tr", {}, h("td", {}, k), h("td", { class: "num" }, num(v, 1))))
                                : h("tr", {}, h("td", { colspan: 2, class: "hint" }, "no trial running"))));
-    linePlot(plot, { series: [{ points: speed, color: "#1f77b4", label: "speed" },
-                              { points: vmaxLine, color: "#d62728", label: "v_max", dash: [6, 4], width: 1.5 }],
-                     xLabel: "time [s]", yLabel: "m/s", yMin: 0,
+    linePlot(plot, { series: [{ points: trace.speed, color: "#1f77b4", label: "speed" },
+                              { points: trace.vmax, color: "#d62728", label: "v_max", dash: [6, 4], width: 1.5 }],
+                     xLabel: "time [s]", yLabel: "m/s", yMin: trace.speed.reduce((m, p) => Math.min(m, p[1]), 0),
+                     markers: trace.events.map(markerOf),
                      empty: trialId ? "waiting for the first snapshot" : "no trial running yet" });
     view.draw();
   }
 
   const onStatus = (ev) => render(ev.detail);
   bus.addEventListener("status", onStatus);
+  const onTrace = () => render(live.status);
+  bus.addEventListener("trace", onTrace);
   const onTrial = (ev) => {
     const m = ev.detail;
     if (m.state === "done") {
@@ -136,5 +131,8 @@ export async function mount(root, { config }) {
       h("p", {}, "When the viser publisher runs it is served at ", h("a", { href: guess, target: "_blank", rel: "noopener" }, guess),
         " (PREDNAV_VISER_PORT), and it appears here.")));
   }
-  return () => { bus.removeEventListener("status", onStatus); bus.removeEventListener("trial", onTrial); view.destroy(); };
+  return () => {
+    bus.removeEventListener("status", onStatus); bus.removeEventListener("trial", onTrial);
+    bus.removeEventListener("trace", onTrace); view.destroy();
+  };
 }

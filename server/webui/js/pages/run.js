@@ -23,11 +23,11 @@ export async function mount(root, { config }) {
   const map = h("select", { id: "map" }, worlds.maps.map((m) => h("option", { value: m }, m)));
   const worldSeed = h("input", { id: "world-seed", type: "number", min: 0, step: 1, value: 3 });
   const custom = h("input", { id: "custom-poses", type: "checkbox" });
-  const sx = h("input", { id: "start-x", type: "number", step: 0.05 });
-  const sy = h("input", { id: "start-y", type: "number", step: 0.05 });
-  const syaw = h("input", { id: "start-yaw", type: "number", step: 5, value: 0 });
-  const gx = h("input", { id: "goal-x", type: "number", step: 0.05 });
-  const gy = h("input", { id: "goal-y", type: "number", step: 0.05 });
+  const sx = h("input", { id: "start-x", type: "number", step: "any" });
+  const sy = h("input", { id: "start-y", type: "number", step: "any" });
+  const syaw = h("input", { id: "start-yaw", type: "number", step: "any", min: -360, max: 360, value: 0 });
+  const gx = h("input", { id: "goal-x", type: "number", step: "any" });
+  const gy = h("input", { id: "goal-y", type: "number", step: "any" });
   const clickMode = h("select", { id: "click-mode" }, h("option", { value: "goal" }, "sets the goal"),
                       h("option", { value: "start" }, "sets the start"));
   const ceiling = config.v_max_ceiling;

@@ -1,11 +1,13 @@
 // One trial: metrics, the trajectory over the map (from its telemetry log), speed and clearance over
-// time, the operator's outcome and notes, a replay link, CSV export of the poses.
+// time with the log's events as markers (e-stops, clears, goal and v_max changes, recoveries, plan
+// failures, the outcome) and one time scrubber across map and plots, the operator's outcome and
+// notes, a replay link, CSV export of the poses.
 
 import { api, get, put, showInfo } from "../api.js";
 import { card, date, download, field, h, num, outcomeBadge } from "../dom.js";
-import { replayUrl, viewerInfo } from "../live.js";
+import { eventDetail, nearestIndex, replayUrl, viewerInfo } from "../live.js";
 import { clearanceAt, decodeGrid, MapView, rampColor } from "../mapview.js";
-import { linePlot } from "../plot.js";
+import { EVENT_STYLE, linePlot, markerOf } from "../plot.js";
 import { describeOutcome, OUTCOMES } from "../vocabulary.js";
 
 const POSE_COLUMNS = ["t_s", "x_m", "y_m", "yaw_rad", "v_mps", "delta_rad", "cmd_speed_mps", "cmd_steering_rad", "brake"];
@@ -85,6 +87,10 @@ export async function mount(root, { args }) {
   const speedPlot = h("canvas", { id: "trial-speed", class: "plot" });
   const clrPlot = h("canvas", { id: "trial-clearance", class: "plot" });
   const logNote = h("p", { class: "hint", id: "log-note" });
+  const scrub = h("input", { id: "scrubber", type: "range", min: 0, max: 1, step: "any", value: 0, disabled: true,
+                             "aria-label": "time across the map and the plots" });
+  const scrubTime = h("span", { id: "scrub-time", class: "hint" }, "—");
+  const timeline = h("table", { class: "table compact", id: "event-table" });
   const csvBtn = h("button", { type: "button", id: "csv-btn", disabled: true }, "Export poses (CSV)");
   const replay = h("span", { id: "replay" }, "replay: checking…");
   const actions = h("div", { class: "row actions" }, csvBtn,
@@ -92,8 +98,9 @@ export async function mount(root, { args }) {
     replay);
 
   root.append(title, h("div", { class: "cols" },
-    h("div", { class: "stack" }, card("Trajectory", h("div", { class: "mapwrap" }, mapCanvas), logNote, actions),
-      card("Speed", speedPlot), card("Clearance", clrPlot,
+    h("div", { class: "stack" }, card("Trajectory", h("div", { class: "mapwrap" }, mapCanvas),
+        h("div", { class: "row tight scrub" }, h("span", { class: "hint" }, "time"), scrub, scrubTime), logNote, actions),
+      card("Speed", speedPlot), card("Events", h("div", { class: "scroll short" }, timeline)), card("Clearance", clrPlot,
         h("p", { class: "hint" }, "Distance from the car's reference point to the nearest occupied cell of the true map, " +
           `computed here from the log's truth grid and poses (capped at ${CLEARANCE_CAP_M} m): the log holds no per-sample ` +
           "clearance. The server's min clearance above is the footprint's (car outline), hence smaller."))),
@@ -118,35 +125,76 @@ export async function mount(root, { args }) {
     log = parseLog(await res.text());
   } catch { return () => view.destroy(); }
   const poses = log.poses;
+  const times = poses.map((p) => p[0]);
+  const events = log.events.map((e) => {
+    const at = poses[nearestIndex(times, e.t)];
+    return { t: e.t, what: e.what, detail: eventDetail(e), x: e.x ?? (at ? at[1] : null), y: e.y ?? (at ? at[2] : null),
+             raw: e };
+  });
+  const markers = events.map(markerOf);
+  // the limits as they were: v_max from the spec, then each change; the goals, each from when it was given
+  const v0 = log.header?.spec?.v_max ?? t.v_max;
+  const tEnd = poses.length ? poses[poses.length - 1][0] : 0;
+  const vmaxLine = [[poses.length ? poses[0][0] : 0, v0]];
+  for (const e of log.events) if (e.what === "v_max") vmaxLine.push([e.t, vmaxLine[vmaxLine.length - 1][1]], [e.t, e.v_max]);
+  vmaxLine.push([tEnd, vmaxLine[vmaxLine.length - 1][1]]);
+  speedPlot.dataset.vmax = [...new Set(vmaxLine.map((p) => p[1]))].join(","); // the limits drawn, in order
+  const goals = [log.header?.goal, ...log.events.filter((e) => e.what === "goal").map((e) => e.goal)].filter(Boolean);
+  let cursor = null; // the scrubber's time [s]
+  let clrSeries = []; // the clearance plot's (needs the log's truth grid)
   if (log.header && log.header.truth) {
     const grid = await decodeGrid(log.header.truth);
-    const vTop = Math.max(t.v_max, ...poses.map((p) => p[4]));
+    const vTop = poses.reduce((m, p) => Math.max(m, Math.abs(p[4])), t.v_max);
     view.overlay = (ctx, v) => {
       if (log.header.route) v.polyline(ctx, log.header.route, "rgba(40,90,230,0.35)", 1.5);
       for (let i = 1; i < poses.length; i++) {
-        v.polyline(ctx, [[poses[i - 1][1], poses[i - 1][2]], [poses[i][1], poses[i][2]]], rampColor(poses[i][4] / vTop), 3);
+        v.polyline(ctx, [[poses[i - 1][1], poses[i - 1][2]], [poses[i][1], poses[i][2]]], rampColor(Math.abs(poses[i][4]) / vTop), 3);
       }
       const s = log.header.start;
       if (s) v.arrow(ctx, s[0], s[1], s[2], "#00b000", 13);
-      if (log.header.goal) v.ring(ctx, log.header.goal[0], log.header.goal[1], "#e00000", 9);
-      const last = poses[poses.length - 1];
-      if (last) v.arrow(ctx, last[1], last[2], last[3], "#111", 11);
+      goals.forEach((g, i) => v.ring(ctx, g[0], g[1], i === goals.length - 1 ? "#e00000" : "rgba(224,0,0,0.35)", 9));
+      for (const e of events) if (e.x != null && e.what !== "plan_ok") { const m = markerOf(e); v.flag(ctx, e.x, e.y, m.color, m.label); }
+      const at = cursor === null ? poses[poses.length - 1] : poses[nearestIndex(times, cursor)];
+      if (at) v.arrow(ctx, at[1], at[2], at[3], "#111", 11);
     };
     view.setImage(grid.image, grid);
     const step = Math.max(1, Math.round(poses.length / 600));
     const clr = [];
     for (let i = 0; i < poses.length; i += step) clr.push([poses[i][0], clearanceAt(grid, poses[i][1], poses[i][2], CLEARANCE_CAP_M)]);
-    linePlot(clrPlot, { series: [{ points: clr, color: "#2ca02c", label: "centre clearance" }],
-                        xLabel: "time [s]", yLabel: "m", yMin: 0, empty: "no poses" });
+    clrSeries = [{ points: clr, color: "#2ca02c", label: "centre clearance" }];
     poses.forEach((p, i) => { p.clr = i % step === 0 ? clr[i / step][1] : null; });
   }
   logNote.textContent = `${poses.length} pose samples, ${log.plans} plans, ${log.events.length} events` +
     (log.result ? `; result: ${log.result.outcome}` : "; no result yet (running or interrupted)") +
-    ". Track colour: speed, blue slow → red fast.";
-  linePlot(speedPlot, { series: [{ points: poses.map((p) => [p[0], p[4]]), color: "#1f77b4", label: "speed" },
-                                 { points: poses.length ? [[poses[0][0], t.v_max], [poses[poses.length - 1][0], t.v_max]] : [],
-                                   color: "#d62728", label: "v_max", dash: [6, 4], width: 1.5 }],
-                        xLabel: "time [s]", yLabel: "m/s", yMin: 0, empty: "no poses" });
+    ". Track colour: speed, blue slow → red fast; squares: events.";
+  const speedPts = poses.map((p) => [p[0], p[4]]);
+  const drawPlots = () => {
+    linePlot(speedPlot, { series: [{ points: speedPts, color: "#1f77b4", label: "speed" },
+                                   { points: poses.length ? vmaxLine : [], color: "#d62728", label: "v_max", dash: [6, 4], width: 1.5 }],
+                          xLabel: "time [s]", yLabel: "m/s (negative: reversing)", yMin: speedPts.reduce((m, p) => Math.min(m, p[1]), 0),
+                          markers, cursor, empty: "no poses" });
+    linePlot(clrPlot, { series: clrSeries, xLabel: "time [s]", yLabel: "m", yMin: 0, markers, cursor,
+                        empty: clrSeries.length ? "no poses" : "no truth grid in this log" });
+  };
+  drawPlots();
+  const setCursor = (tc) => {
+    cursor = tc;
+    scrub.value = String(tc);
+    const i = nearestIndex(times, tc);
+    scrubTime.textContent = i < 0 ? "—" : `t = ${tc.toFixed(2)} s · ${num(poses[i][4], 2, "m/s")}`;
+    drawPlots(); view.draw();
+  };
+  if (poses.length) {
+    scrub.min = String(poses[0][0]); scrub.max = String(tEnd); scrub.disabled = false;
+    scrub.addEventListener("input", () => setCursor(+scrub.value));
+  }
+  timeline.replaceChildren(h("thead", {}, h("tr", {}, h("th", { class: "num" }, "t [s]"), h("th", {}, "event"), h("th", {}, "detail"))),
+    h("tbody", {}, events.length ? events.map((e) => h("tr", { class: "clickable", dataset: { what: e.what, t: String(e.t) },
+                                                                onclick: () => setCursor(e.t) },
+      h("td", { class: "num" }, num(e.t, 2)),
+      h("td", {}, h("span", { class: "dot", style: `background: ${(EVENT_STYLE[e.what] || ["#888"])[0]}` }), ` ${markerOf(e).label}`),
+      h("td", {}, e.detail)))
+      : h("tr", {}, h("td", { colspan: 3, class: "hint" }, "no events in this log"))));
   csvBtn.disabled = !poses.length;
   csvBtn.addEventListener("click", () => {
     const lines = [[...POSE_COLUMNS, "centre_clearance_m"].join(",")];
