@@ -69,7 +69,7 @@ function renderHeader(s) {
   document.getElementById("estop-clear").classList.toggle("gone", !engaged); // keeps its place: E-STOP never moves
   document.getElementById("estop-clear").disabled = !engaged;
   document.getElementById("estop").classList.toggle("engaged", engaged);
-  if (!live.connected && lostSince !== null) {
+  if (live.connected === false && lostSince !== null) {
     const was = s && s.state === "running" ? `running #${s.trial_id}` : (s ? s.state : "unknown");
     el.textContent = `CONNECTION LOST · state unknown (last seen: ${was})`;
     el.dataset.state = "lost";
@@ -142,14 +142,13 @@ async function init() {
   bus.addEventListener("status", (ev) => renderHeader(ev.detail));
   bus.addEventListener("connection", (ev) => renderConnection(ev.detail));
   setInterval(tickConnection, 500);
+  startLive(); // first: a server that does not answer shows as lost even before the page loads
   try {
     Object.assign(config, await get("/console", { quiet: true }));
   } catch { showError("GET /api/console failed: limits unknown (v_max ceiling assumed 6 m/s)"); }
   try {
     await loadVocabulary(); // outcome and state names for the pages' lists, from the server's enums
   } catch { showError("GET /api/vocabulary failed: the outcome and state lists are empty"); }
-  startLive();
-  setTimeout(() => { if (!live.connected && lostSince === null) renderConnection(false); }, 2000); // never connected
   window.addEventListener("hashchange", route);
   await route();
   if (getToken()) verifyStoredToken();

@@ -9,13 +9,15 @@
 import { get } from "./api.js";
 
 export const bus = new EventTarget();
-export const live = { status: null, connected: false, lastMessageAt: 0 };
+export const live = { status: null, connected: null, lastMessageAt: 0 }; // connected: null until known
 
 const STALE_MS = 2000;
+const FIRST_MS = 4000; // a page still loading (the 3D view too) may wait longer for the first message
 let ws = null;
 let wsGen = 0;
 let pollTimer = null;
 let retryMs = 500;
+let startedAt = 0;
 
 /** The running (or the last) trial's time series: [[t_s, value], ...], track [[x, y]], events. */
 export const trace = { trialId: null, speed: [], vmax: [], track: [], events: [], last: null, refilled: false };
@@ -166,10 +168,13 @@ function lost() {
 }
 
 function watchdog() {
-  if (live.connected && Date.now() - live.lastMessageAt > STALE_MS) lost();
+  // connected and silent, or never connected at all (a server frozen before its first message)
+  const quiet = Date.now() - (live.lastMessageAt || startedAt);
+  if (live.connected !== false && quiet > (live.lastMessageAt ? STALE_MS : FIRST_MS)) lost();
 }
 
 export function startLive() {
+  startedAt = Date.now();
   connect();
   refreshStatus();
   pollTimer = setInterval(refreshStatus, 2000);

@@ -57,6 +57,7 @@ export async function mount(root, { config }) {
   const view = new MapView(canvas);
   let info = null; // GET /api/worlds/{spec}
   let loadSeq = 0;
+  let shownSpec = null; // the world whose start and goal the inputs hold
 
   const worldSpec = () => {
     if (srcMission.checked) return (missionFiles.find((m) => m.name === mission.value) || {}).world;
@@ -95,7 +96,8 @@ export async function mount(root, { config }) {
       worldNote.textContent = `${info.name}: ${(info.width * info.resolution).toFixed(1)} × ` +
         `${(info.height * info.resolution).toFixed(1)} m, route ${info.route_length_m.toFixed(1)} m; ` +
         `start (${info.start[0].toFixed(2)}, ${info.start[1].toFixed(2)}), goal (${info.goal[0].toFixed(2)}, ${info.goal[1].toFixed(2)})`;
-      if (!custom.checked) fillDefaults();
+      if (!custom.checked || spec !== shownSpec) fillDefaults(); // another world's poses mean nothing here
+      shownSpec = spec;
     } catch (e) {
       if (seq === loadSeq) worldNote.textContent = `no preview of ${spec}: ${e.message}`;
     }

@@ -1,0 +1,374 @@
+"""The console as a field operator's cockpit, in a real Chromium against a real server: the e-stop
+is never behind a dialog and keeps trying until the server has it, a wrong token is refused when
+entered, a lost connection shows within a second, the log's events reach the trial page, live
+plots survive page changes, custom poses work on any map, History filters by a part of a name and
+refuses contradictory ranges, a large experiment asks first and aborted trials stay out of its
+rates, and the E-STOP keeps its place. Each test reproduces a defect the console had before."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from console_helpers import AUTH, TOKEN, Server, wait_for
+
+WRONG = "definitely-not-the-token"
+
+
+def _context(browser: Any, token: str | None, **kw: Any) -> Any:
+    kw.setdefault("viewport", {"width": 1366, "height": 900})
+    ctx = browser.new_context(**kw)
+    if token is not None:
+        ctx.add_init_script(f"sessionStorage.setItem('prednav.token', {token!r})")
+    ctx.set_default_timeout(15_000)
+    return ctx
+
+
+def _moving(server: Server, **body: Any) -> dict[str, Any]:
+    """A real-time trial, once the car is moving."""
+    t = server.trial(**{"world": "straight:3", "v_max": 1.0, "realtime": True, "timeout_s": 60, **body})
+    wait_for(lambda: (s := server.api.get("/api/status").json())["trial_id"] == t["id"] and (s["speed_mps"] or 0) > 0.3,
+             60, "the trial moving")
+    return t
+
+
+def _estop(server: Server) -> bool:
+    return bool(server.api.get("/api/status").json()["estop"])
+
+
+def test_a_wrong_token_is_refused_when_entered_and_never_shown_as_set(browser: Any, server: Server) -> None:
+    server.idle()
+    ctx = _context(browser, None)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/run")
+        page.locator("#token-dialog").wait_for(state="visible")
+        page.fill("#token-input", WRONG)
+        page.click("#token-ok")
+        page.locator("#token-reason").filter(has_text="refused this token (401)").wait_for()
+        assert page.locator("#token-dialog").is_visible()  # still asking
+        assert page.evaluate("sessionStorage.getItem('prednav.token')") is None
+        assert "✓" not in page.inner_text("#token-btn")
+        page.fill("#token-input", TOKEN)
+        page.click("#token-ok")
+        page.locator("#token-btn[data-state=ok]").filter(has_text="Token ✓").wait_for()
+        assert page.evaluate("sessionStorage.getItem('prednav.token')") == TOKEN
+    finally:
+        ctx.close()
+
+
+def test_a_stored_wrong_token_is_found_at_start_up(browser: Any, server: Server) -> None:
+    server.idle()
+    ctx = _context(browser, WRONG)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/history")
+        page.locator("#banner").filter(has_text="stored API token was refused").wait_for()
+        assert page.locator("#token-btn").get_attribute("data-state") == "unset"
+    finally:
+        ctx.close()
+
+
+def test_estop_with_a_refused_token_says_not_delivered_and_goes_out_once_the_token_is_right(
+        browser: Any, server: Server) -> None:
+    _moving(server)
+    ctx = _context(browser, TOKEN)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/live")
+        page.locator("#token-btn[data-state=ok]").wait_for()
+        page.evaluate(f"sessionStorage.setItem('prednav.token', {WRONG!r})")  # e.g. the server's token rotated
+        page.click("#estop")
+        fail = page.locator("#estop-fail")
+        fail.wait_for(state="visible")
+        assert "refused the token (401" in page.inner_text("#estop-fail-why")
+        assert _estop(server) is False
+        page.fill("#estop-fail-token", TOKEN)
+        page.press("#estop-fail-token", "Enter")
+        wait_for(lambda: _estop(server), 3, "the e-stop engaged")
+        fail.wait_for(state="hidden")
+        wait_for(lambda: (server.api.get("/api/status").json()["speed_mps"] or 0) < 0.05, 20, "the car stopped")
+    finally:
+        ctx.close()
+        server.idle()
+
+
+def test_estop_without_a_token_is_never_behind_the_token_dialog_on_a_tablet(browser: Any, server: Server) -> None:
+    _moving(server)
+    ctx = _context(browser, None, viewport={"width": 820, "height": 1180}, has_touch=True, is_mobile=True)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/live")
+        page.locator("#token-dialog").wait_for(state="visible")  # asks for the token at start
+        page.tap("#estop")  # a tablet has no Esc: the button must take the tap with the dialog open
+        page.locator("#estop-fail").wait_for(state="visible")
+        assert "no API token" in page.inner_text("#estop-fail-why")
+        assert not page.locator("#token-dialog").is_visible()  # the e-stop's own field replaced it
+        page.fill("#estop-fail-token", TOKEN)
+        page.tap("#estop-fail-send")
+        wait_for(lambda: _estop(server), 3, "the e-stop engaged")
+        page.locator("#estop-fail").wait_for(state="hidden")
+    finally:
+        ctx.close()
+        server.idle()
+
+
+def test_estop_keeps_trying_while_the_server_does_not_answer(browser: Any, server: Server) -> None:
+    _moving(server)
+    ctx = _context(browser, TOKEN)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/live")
+        page.locator("#token-btn[data-state=ok]").wait_for()
+        page.route("**/api/estop", lambda route: route.abort("connectionrefused"))  # the network drops it
+        page.keyboard.press("Escape")
+        page.locator("#estop-fail").wait_for(state="visible")
+        assert "did not answer" in page.inner_text("#estop-fail-why")
+        page.locator("#estop-fail-tries").filter(has_text=re.compile(r"^[3-9]\d* tries")).wait_for(timeout=5_000)
+        assert _estop(server) is False
+        page.unroute("**/api/estop")  # (a request the route still holds is given up after 2 s and re-sent)
+        page.locator("#estop-fail").wait_for(state="hidden", timeout=6_000)
+        assert _estop(server) is True
+    finally:
+        ctx.close()
+        server.idle()
+
+
+@pytest.fixture
+def own_server(tmp_path: Path, browser: Any) -> Iterator[Server]:
+    """A server of this test's own, to be stopped and killed."""
+    srv = Server(tmp_path)
+    yield srv
+    if srv.proc.poll() is None:
+        srv.proc.send_signal(signal.SIGCONT)
+    srv.stop()
+
+
+def test_connection_lost_shows_within_a_second_and_greys_out_stale_values(browser: Any, own_server: Server) -> None:
+    srv = own_server
+    t = _moving(srv)
+    ctx = _context(browser, TOKEN)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{srv.url}/#/live")
+        page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for()
+        assert page.locator("#conn-lost").is_hidden()
+        srv.proc.send_signal(signal.SIGSTOP)  # a frozen server: the socket stays open, the stream goes silent
+        t0 = time.monotonic()
+        page.locator("#conn-lost").wait_for(state="visible", timeout=5_000)
+        silent_s = time.monotonic() - t0
+        assert silent_s < 2.0 + 1.0, silent_s  # 2 s without a message (the stream pings every 0.5 s)
+        assert page.locator("#runstate").get_attribute("data-state") == "lost"
+        assert "CONNECTION LOST" in page.inner_text("#runstate") and "0.46 m/s" not in page.inner_text("#runstate")
+        assert page.evaluate("document.body.classList.contains('stale')")
+        srv.proc.send_signal(signal.SIGCONT)
+        page.locator("#conn-lost").wait_for(state="hidden", timeout=10_000)  # reconnected
+        closed_at: list[float] = []
+        page.on("websocket", lambda ws: ws.on("close", lambda _: closed_at.append(time.monotonic()))
+                if ws.url.endswith("/api/stream") else None)
+        page.reload()  # a stream socket the test watches
+        page.locator("#runstate[data-state=running]").wait_for()
+        t0 = time.monotonic()
+        srv.proc.send_signal(signal.SIGTERM)  # shut down: the server closes the stream
+        page.locator("#conn-lost").wait_for(state="visible", timeout=5_000)
+        shown = time.monotonic()
+        assert closed_at, "the stream did not close"
+        print(f"connection lost shown {silent_s:.2f} s after the server froze; after SIGTERM the stream closed in "
+              f"{closed_at[0] - t0:.2f} s and the bar showed {shown - closed_at[0]:.2f} s later")
+        assert shown - closed_at[0] <= 1.0
+        srv.proc.wait(20)
+    finally:
+        ctx.close()
+
+
+def test_estops_reach_the_log_and_the_trial_page_shows_every_event(page: Any, server: Server) -> None:
+    t = _moving(server)
+    page.goto(f"{server.url}/#/live")
+    page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for()
+    assert server.api.put("/api/v_max", json={"v_max": 1.5}, headers=AUTH).status_code == 200
+    time.sleep(1.0)
+    for _ in range(2):  # two e-stops, each cleared
+        page.keyboard.press("Escape")
+        wait_for(lambda: _estop(server), 3, "engaged")
+        page.locator("#estop-clear:not([disabled])").click()
+        wait_for(lambda: not _estop(server), 3, "cleared")
+        time.sleep(0.5)
+    server.api.post(f"/api/trials/{t['id']}/abort", headers=AUTH)
+    server.wait_done(t["id"], 30)
+    log = [json.loads(x) for x in server.api.get(f"/api/trials/{t['id']}/log").text.splitlines() if x.strip()]
+    whats = [r["what"] for r in log if r["kind"] == "event"]
+    assert whats.count("estop") == 2 and whats.count("estop_clear") == 2 and "v_max" in whats, whats
+    page.goto(f"{server.url}/#/trials/{t['id']}")
+    page.locator("#log-note").filter(has_text="pose samples").wait_for(timeout=20_000)
+    assert page.locator("#event-table tr[data-what=estop]").count() == 2
+    assert page.locator("#event-table tr[data-what=estop_clear]").count() == 2
+    assert "1.5 m/s" in page.locator("#event-table tr[data-what=v_max]").inner_text()
+    assert page.locator("#event-table tr[data-what=outcome]").count() == 1
+    assert int(page.get_attribute("#trial-speed", "data-markers")) == len(whats)
+    assert page.get_attribute("#trial-speed", "data-vmax") == "1,1.5"  # the limit as it was, not the spec's only
+    page.locator("#event-table tr[data-what=estop]").first.click()  # the scrubber follows the timeline
+    first = next(r["t"] for r in log if r["kind"] == "event" and r["what"] == "estop")
+    assert abs(float(page.input_value("#scrubber")) - first) < 1e-6
+    assert page.inner_text("#scrub-time").startswith(f"t = {first:.2f} s")
+
+
+def test_the_live_plot_survives_a_page_change_and_a_reload(page: Any, server: Server) -> None:
+    t = _moving(server)
+    page.goto(f"{server.url}/#/live")
+    page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for()
+    wait_for(lambda: int(page.get_attribute("#speed-plot", "data-points") or 0) >= 5, 10, "points")
+    page.click("#nav a[data-page=history]")
+    page.locator("#trials-table").wait_for()
+    time.sleep(1.0)
+    page.click("#nav a[data-page=live]")
+    page.locator("#speed-plot").wait_for()
+    assert float(page.get_attribute("#speed-plot", "data-x-min")) < 1.0  # from the start of the trial, not now
+    page.reload()
+    wait_for(lambda: int(page.get_attribute("#speed-plot", "data-points") or 0) >= 50, 10, "refilled from the log")
+    assert float(page.get_attribute("#speed-plot", "data-x-min")) < 0.1
+    server.idle()
+
+
+def test_reversing_shows_below_zero_on_the_trial_page(page: Any, server: Server, tmp_path: Path) -> None:
+    done = server.wait_done(server.trial(mission="short", realtime=False)["id"])
+    records = [json.loads(x) for x in server.api.get(f"/api/trials/{done['id']}/log").text.splitlines() if x.strip()]
+    rows = [row for r in records if r["kind"] == "poses" for row in r["rows"]]
+    assert min(row[4] for row in rows) >= 0  # this drive did not reverse; a recovery manoeuvre would:
+    from server.history import History
+    from stack.runtime.missions import MissionWorld, TrialSpec
+    from stack.runtime.provenance import TrialProvenance
+    for r in records:  # the same log with a backing-up stretch (speed -0.59 m/s) in its second half
+        if r["kind"] == "poses":
+            for row in r["rows"]:
+                if row[0] > 0.5 * rows[-1][0]:
+                    row[4] = -0.59
+    log = tmp_path / "reversing.jsonl"
+    log.write_text("".join(json.dumps(r) + "\n" for r in records))
+    summary = {**done["metrics"], "outcome": "success", "log_path": str(log)}
+    spec = TrialSpec(world=MissionWorld(generator="straight", seed=1), v_max=2.0, timeout_s=5.0)
+    from datetime import UTC, datetime
+    tid = History(server.home).record_trial(spec, summary, TrialProvenance.of(spec), started_at=datetime.now(UTC))
+    page.goto(f"{server.url}/#/trials/{tid}")
+    page.locator("#log-note").filter(has_text="pose samples").wait_for(timeout=20_000)
+    assert float(page.get_attribute("#trial-speed", "data-y-min")) <= -0.59
+
+
+def test_custom_start_and_goal_start_on_a_map_whatever_the_digits(page: Any, server: Server) -> None:
+    info = server.api.get("/api/worlds/building_31@1").json()
+    page.goto(f"{server.url}/#/run")
+    page.select_option("#world-kind", "map")
+    page.select_option("#map", "building_31")
+    page.fill("#world-seed", "1")
+    page.locator("#world-note").filter(has_text=f"start ({info['start'][0]:.2f}, {info['start'][1]:.2f})").wait_for()
+    page.check("#custom-poses")
+    goal = (round(info["goal"][0] + 0.02, 2), round(info["goal"][1] - 0.03, 2))  # not on a 0.05 grid
+    page.fill("#goal-x", str(goal[0]))
+    page.fill("#goal-y", str(goal[1]))
+    page.click("#start-btn")
+    page.wait_for_url(re.compile(r"#/live$"))
+    t = server.api.get("/api/trials", params={"limit": 1}).json()["items"][0]
+    assert t["world"] == "building_31@1"
+    assert tuple(t["config"]["world"]["goal"]) == pytest.approx(goal)
+    assert t["config"]["world"]["start"][0] == pytest.approx(info["start"][0], abs=0.006)
+    assert page.evaluate("window.scrollY") == 0  # Start lands on Live at its top
+    server.idle()
+
+
+def test_history_matches_a_part_of_the_world_name_refuses_contradictory_ranges_and_sorts_every_column(
+        page: Any, server: Server) -> None:
+    for v in (2.0, 3.0):
+        server.wait_done(server.trial(world="straight:3", v_max=v, realtime=False, timeout_s=3)["id"])
+    page.goto(f"{server.url}/#/history")
+    page.fill("#f-world", "straight")  # "straight:3" is the label
+    page.click("#filters button[type=submit]")
+    page.locator("#page-info").filter(has_text=re.compile(r"of [1-9]")).wait_for()
+    rows = page.locator("#trials-table tbody tr[data-id]")
+    assert rows.count() >= 2 and all("straight:" in rows.nth(i).inner_text() for i in range(rows.count()))
+    before = page.inner_text("#trials-table")
+    page.fill("#f-vmin", "4")
+    page.fill("#f-vmax", "2")
+    page.click("#filters button[type=submit]")
+    assert "cannot both hold" in page.inner_text("#filter-error")
+    assert page.inner_text("#trials-table") == before  # nothing changed
+    page.fill("#f-vmin", "")
+    page.fill("#f-vmax", "")
+    page.click("#filters button[type=submit]")
+    for key in ("time_to_goal_s", "max_speed_mps", "state", "reason"):
+        page.click(f"#trials-table th[data-sort={key}]")
+        page.locator(f"#trials-table th[data-sort={key}]").filter(has_text="▲").wait_for()
+    page.click("#trials-table th[data-sort=max_speed_mps]")  # ascending, then once more: descending
+    page.locator("#trials-table th[data-sort=max_speed_mps]").filter(has_text="▲").wait_for()
+    page.click("#trials-table th[data-sort=max_speed_mps]")
+    page.locator("#trials-table th[data-sort=max_speed_mps]").filter(has_text="▼").wait_for()
+    listed = server.api.get("/api/trials", params={"world_contains": "straight", "sort": "-max_speed_mps",
+                                                   "limit": 25}).json()["items"]
+    shown = "[...document.querySelectorAll('#trials-table tbody tr[data-id]')].map((r) => +r.dataset.id)"
+    wait_for(lambda: page.evaluate(shown) == [x["id"] for x in listed], 5, "the page's order the server's")
+
+
+def test_a_large_experiment_asks_first_and_aborted_trials_stay_out_of_its_rates(page: Any, server: Server) -> None:
+    page.goto(f"{server.url}/#/experiments")
+    page.select_option("#exp-file", "tiny")
+    page.fill("#exp-trials", "150")
+    page.locator("#exp-total[data-n='300']").filter(has_text="ETA").wait_for()
+    before = server.api.get("/api/experiments").json()
+    asked: list[str] = []
+    page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
+    page.click("#exp-launch")
+    page.locator("#banner").filter(has_text="not launched").wait_for()
+    assert asked and "300 trials" in asked[0]
+    assert server.api.get("/api/experiments").json() == before  # nothing queued
+    page.once("dialog", lambda d: d.accept())
+    page.click("#exp-launch")
+    page.wait_for_url(re.compile(r"#/experiments/\d+$"))
+    page.click("#exp-abort")
+    page.locator("#exp-state").filter(has_text="aborted").wait_for()
+    e = server.api.get(f"/api/experiments/{page.url.rsplit('/', 1)[1]}").json()
+    ran = e["progress"]["done"] - e["progress"]["not_run"]
+    assert e["progress"]["not_run"] > 250 and sum(c["not_run"] for c in e["cells"]) == e["progress"]["not_run"]
+    assert sum(c["n"] for c in e["cells"]) == ran  # rates over the trials that ran only
+    page.locator("#summary-table td[data-key=not_run]").first.wait_for()
+    assert sum(int(page.locator("#summary-table td[data-key=not_run]").nth(i).inner_text()) for i in range(2)) \
+        == e["progress"]["not_run"]
+    assert "not run" in page.inner_text(".progress")
+    server.idle()
+
+
+@pytest.mark.parametrize("width", [1440, 1024, 820])
+def test_the_estop_keeps_its_place_when_clear_appears(browser: Any, server: Server, width: int) -> None:
+    server.idle()
+    ctx = _context(browser, TOKEN, viewport={"width": width, "height": 900})
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/live")
+        page.locator("#token-btn[data-state=ok]").wait_for()
+        box = page.locator("#estop").bounding_box()
+        page.keyboard.press("Escape")
+        page.locator("#estop-clear:not([disabled])").wait_for()
+        assert page.locator("#estop").bounding_box() == box
+        page.click("#estop-clear")
+        wait_for(lambda: not _estop(server), 3, "cleared")
+    finally:
+        ctx.close()
+
+
+def test_on_a_tablet_the_map_and_3d_view_start_above_the_fold(browser: Any, server: Server) -> None:
+    _moving(server)
+    ctx = _context(browser, TOKEN, viewport={"width": 1024, "height": 768})
+    try:
+        page = ctx.new_page()
+        page.goto(f"{server.url}/#/live")
+        page.locator("#live-map").wait_for()
+        for sel in ("#live-map", "#viewer", "#speed-plot", "#live-stats"):
+            top = page.locator(sel).bounding_box()["y"]
+            assert top < 768, f"{sel} starts at {top:.0f} px, below the fold"
+        assert "purple: latest plan" in page.inner_text("#page")  # not blue, the reference route's colour
+    finally:
+        ctx.close()
+        server.idle()
