@@ -134,7 +134,7 @@ async function init() {
   window.addEventListener("keydown", (ev) => {
     if (ev.key === "Escape") {
       ev.preventDefault();
-      engage();
+      engage(ev);
     }
   }, { capture: true });
   onTokenChange(renderToken);

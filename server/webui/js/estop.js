@@ -14,6 +14,7 @@ let inFlight = false;
 let timer = null;
 let attempts = 0;
 let pressedAt = 0;
+let pressStamp = null; // the press's event timeStamp (performance.now's clock): latencies are measured from it
 let onDelivered = () => {};
 
 /** ``delivered(body, ms)`` is called with the server's answer once an e-stop got through. */
@@ -21,8 +22,8 @@ export function initEstop({ delivered }) {
   onDelivered = delivered;
   const btn = document.getElementById("estop");
   // pointerdown: the press itself sends it (a click waits for the release); click: keyboard activation
-  btn.addEventListener("pointerdown", (ev) => { if (ev.button === 0) { pressedAt = performance.now(); engage(); } });
-  btn.addEventListener("click", () => { if (performance.now() - pressedAt > 1000) engage(); });
+  btn.addEventListener("pointerdown", (ev) => { if (ev.button === 0) { pressedAt = performance.now(); engage(ev); } });
+  btn.addEventListener("click", (ev) => { if (performance.now() - pressedAt > 1000) engage(ev); });
   document.getElementById("estop-fail-form").addEventListener("submit", (ev) => {
     ev.preventDefault();
     const input = document.getElementById("estop-fail-token");
@@ -39,8 +40,9 @@ export function initEstop({ delivered }) {
   });
 }
 
-/** Engage the e-stop (the button, Esc, or any page's code). */
-export function engage() {
+/** Engage the e-stop (the button, Esc, or any page's code); ``ev``: the input event, if any. */
+export function engage(ev = null) {
+  pressStamp = ev && ev.timeStamp ? ev.timeStamp : performance.now();
   document.getElementById("estop").classList.add("pressed");
   setTimeout(() => document.getElementById("estop").classList.remove("pressed"), 150);
   pending = true;
@@ -62,6 +64,8 @@ async function send() {
   inFlight = true;
   attempts += 1;
   const t0 = performance.now();
+  const btn = document.getElementById("estop");
+  if (attempts === 1) btn.dataset.pressToSendMs = (t0 - pressStamp).toFixed(1); // how long the page took to act
   const abort = new AbortController();
   const killer = setTimeout(() => abort.abort(), SEND_TIMEOUT_MS);
   let res = null;
@@ -79,6 +83,8 @@ async function send() {
   if (res && res.ok) {
     pending = false;
     hide();
+    btn.dataset.pressToAnswerMs = (performance.now() - pressStamp).toFixed(1); // includes the brake's acknowledgement
+    btn.dataset.delivered = String(Number(btn.dataset.delivered || 0) + 1);
     let body = {};
     try { body = await res.json(); } catch { /* empty */ }
     onDelivered(body, performance.now() - t0);

@@ -52,8 +52,13 @@ export class MapView {
     const aspect = this.geom ? this.geom.height / this.geom.width : 0.5;
     const h = this.geom ? Math.max(60, Math.min(w * aspect, window.innerHeight * 0.7)) : 120;
     const cssW = this.geom ? h / aspect : w;
-    cv.style.width = `${cssW}px`; cv.style.height = `${h}px`;
-    cv.width = Math.round(cssW * dpr); cv.height = Math.round(h * dpr);
+    // resize the backing store only when the size changed: reallocating it on every draw (5 Hz on
+    // the Live page) made each draw a long task that held the e-stop's handler back
+    const bw = Math.round(cssW * dpr), bh = Math.round(h * dpr);
+    if (cv.width !== bw || cv.height !== bh) {
+      cv.style.width = `${cssW}px`; cv.style.height = `${h}px`;
+      cv.width = bw; cv.height = bh;
+    }
     const ctx = cv.getContext("2d");
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.clearRect(0, 0, cssW, h);

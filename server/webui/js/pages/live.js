@@ -10,6 +10,27 @@ import { loadBitmap, MapView } from "../mapview.js";
 import { linePlot, markerOf } from "../plot.js";
 import { abortRunning } from "./run.js";
 
+const VIEWER_KEY = "prednav.viewer"; // "on" | "paused", this browser's choice
+
+/** Whether this browser renders WebGL in software (SwiftShader, llvmpipe): then the 3D view is a CPU hog. */
+export function softwareGl() {
+  try {
+    const gl = document.createElement("canvas").getContext("webgl");
+    if (!gl) return true;
+    const ext = gl.getExtension("WEBGL_debug_renderer_info");
+    const name = ext ? gl.getParameter(ext.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
+    gl.getExtension("WEBGL_lose_context")?.loseContext();
+    return /swiftshader|llvmpipe|softpipe|software/i.test(String(name));
+  } catch { return true; }
+}
+
+/** The embedded 3D view draws unless paused; by default it is paused where there is no GPU. */
+function viewerMode() {
+  const v = localStorage.getItem(VIEWER_KEY);
+  return v === "on" || v === "paused" ? v : softwareGl() ? "paused" : "on";
+}
+function setViewerMode(v) { localStorage.setItem(VIEWER_KEY, v); }
+
 export async function mount(root, { config }) {
   const stats = h("dl", { class: "stats", id: "live-stats" });
   const stages = h("table", { class: "table compact", id: "stage-table" });
@@ -121,9 +142,24 @@ export async function mount(root, { config }) {
   // ---------------------------------------------------------------- viser
   const info = await viewerInfo();
   if (info) {
-    viewer.replaceChildren(h("iframe", { src: info.url, title: "viser 3D view", id: "viser-frame" }),
-                           h("p", { class: "hint" }, h("a", { href: info.url, target: "_blank", rel: "noopener" },
-                                                      `open ${info.url} in its own tab`)));
+    const frame = h("iframe", { title: "viser 3D view", id: "viser-frame" });
+    const note = h("p", { class: "hint", id: "viewer-note" });
+    const toggle = h("button", { type: "button", id: "viewer-toggle" });
+    const paint = () => {
+      const on = viewerMode() === "on";
+      // paused: unloaded, not only hidden (a hidden viewer still decodes every scene update on this page's thread)
+      frame.hidden = !on;
+      if (on && frame.getAttribute("src") !== info.url) frame.src = info.url;
+      if (!on && frame.getAttribute("src") !== "about:blank") frame.src = "about:blank";
+      toggle.textContent = on ? "Pause the 3D view" : "Show the 3D view";
+      viewer.dataset.mode = on ? "on" : "paused";
+      note.textContent = on ? "" : `The 3D view is paused${softwareGl() ? ": this browser draws 3D without a GPU, " +
+        "which slows this page and its e-stop (docs/reliability.md)" : ""}. The 2D map above stays live.`;
+    };
+    toggle.addEventListener("click", () => { setViewerMode(viewerMode() === "on" ? "paused" : "on"); paint(); });
+    paint();
+    viewer.replaceChildren(frame, note, h("div", { class: "row actions" }, toggle,
+      h("a", { href: info.url, target: "_blank", rel: "noopener" }, `open ${info.url} in its own tab`)));
   } else {
     const guess = `${location.protocol}//${location.hostname}:${config.viser_port}/`;
     viewer.replaceChildren(h("div", { class: "placeholder", id: "viewer-placeholder" },
