@@ -2,8 +2,10 @@
 
     PREDNAV_TOKEN=... .venv/bin/python scripts/console_screenshots.py --url http://127.0.0.1:8000
 
-It starts one real-time trial (the mission ``l_turn_3mps``) to show the live page, waits for it to
-end for the trial page, and shows the newest experiment (launch one first for a filled summary).
+It starts one real-time trial (the mission ``l_turn_3mps``) to show the live page (at 1440x900,
+and at 1024x768 as a tablet would), engages and clears the e-stop once in it (markers on the
+timeline), waits for it to end for the trial page, and shows the newest experiment (launch one
+first for a filled summary). Screenshots are of the viewport (what is above the fold).
 Debian's /usr/bin/chromium through Playwright, as the browser tests.
 """
 
@@ -50,7 +52,19 @@ def main() -> None:
         page.goto(f"{args.url}/#/live")
         page.wait_for_selector(f"#runstate:has-text('running #{trial['id']}')", timeout=120_000)
         page.wait_for_timeout(2500)
-        page.screenshot(path=str(args.out / "console_live.png"), full_page=True)
+        page.keyboard.press("Escape")  # an e-stop and its clear: two markers on the timeline
+        page.wait_for_timeout(800)
+        api.post("/api/estop/clear", headers=auth)
+        page.wait_for_timeout(2500)
+        page.screenshot(path=str(args.out / "console_live.png"))
+        tab = browser.new_context(viewport={"width": 1024, "height": 768}, has_touch=True)
+        tab.add_init_script(f"sessionStorage.setItem('prednav.token', {token!r})")
+        tab_page = tab.new_page()
+        tab_page.goto(f"{args.url}/#/live")
+        tab_page.wait_for_timeout(3000)
+        tab_page.screenshot(path=str(args.out / "console_live_1024x768.png"))
+        log.info("wrote the live page at 1440x900 and 1024x768")
+        tab.close()
         while api.get(f"/api/trials/{trial['id']}").json()["state"] != "done":
             time.sleep(0.5)
         shot(f"trials/{trial['id']}", "console_trial.png", 3.5)
