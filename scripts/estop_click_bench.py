@@ -20,7 +20,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +43,9 @@ setInterval(() => { const now = performance.now(); window.__lag.push(now - last 
 
 def pct(xs: list[float]) -> dict[str, float]:
     a = np.asarray(xs, dtype=float)
-    return {"n": int(a.size), "p50": round(float(np.percentile(a, 50)), 1), "p95": round(float(np.percentile(a, 95)), 1),
-            "max": round(float(a.max()), 1), "mean": round(float(a.mean()), 1)}
+    return {"n": int(a.size), "p50": round(float(np.percentile(a, 50)), 1),
+            "p95": round(float(np.percentile(a, 95)), 1), "max": round(float(a.max()), 1),
+            "mean": round(float(a.mean()), 1)}
 
 
 def run(presses: int, page_name: str, viewer: str) -> dict[str, Any]:
@@ -114,7 +114,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
     args = ap.parse_args()
     out = run(args.presses, args.page, args.viewer)
-    print(json.dumps(out, indent=2))
+    sys.stdout.write(json.dumps(out, indent=2) + "\n")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")
 

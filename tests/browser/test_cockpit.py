@@ -333,9 +333,9 @@ def test_a_large_experiment_asks_first_and_aborted_trials_stay_out_of_its_rates(
     ran = e["progress"]["done"] - e["progress"]["not_run"]
     assert e["progress"]["not_run"] > 250 and sum(c["not_run"] for c in e["cells"]) == e["progress"]["not_run"]
     assert sum(c["n"] for c in e["cells"]) == ran  # rates over the trials that ran only
-    page.locator("#summary-table td[data-key=not_run]").first.wait_for()
-    assert sum(int(page.locator("#summary-table td[data-key=not_run]").nth(i).inner_text()) for i in range(2)) \
-        == e["progress"]["not_run"]
+    shown = ("[...document.querySelectorAll('#summary-table td[data-key=not_run]')]"
+             ".reduce((a, td) => a + +td.innerText, 0)")
+    wait_for(lambda: page.evaluate(shown) == e["progress"]["not_run"], 5, "the page's not-run counts the server's")
     assert "not run" in page.inner_text(".progress")
     server.idle()
 
@@ -351,6 +351,7 @@ def test_the_estop_keeps_its_place_when_clear_appears(browser: Any, server: Serv
         box = page.locator("#estop").bounding_box()
         page.keyboard.press("Escape")
         page.locator("#estop-clear:not([disabled])").wait_for()
+        page.locator("#estop:not(.pressed)").wait_for()  # the press's brief scale(0.97) is over
         assert page.locator("#estop").bounding_box() == box
         page.click("#estop-clear")
         wait_for(lambda: not _estop(server), 3, "cleared")
