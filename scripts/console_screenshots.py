@@ -39,6 +39,7 @@ def main() -> None:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
         ctx = browser.new_context(viewport={"width": 1440, "height": 900})
         ctx.add_init_script(f"sessionStorage.setItem('prednav.token', {token!r})")
+        ctx.add_init_script("localStorage.setItem('prednav.viewer', 'on')")  # the 3D view drawing, for the picture
         page = ctx.new_page()
 
         def shot(route: str, name: str, wait_s: float = 2.5, full: bool = True) -> None:
@@ -59,6 +60,7 @@ def main() -> None:
         page.screenshot(path=str(args.out / "console_live.png"))
         tab = browser.new_context(viewport={"width": 1024, "height": 768}, has_touch=True)
         tab.add_init_script(f"sessionStorage.setItem('prednav.token', {token!r})")
+        tab.add_init_script("localStorage.setItem('prednav.viewer', 'on')")
         tab_page = tab.new_page()
         tab_page.goto(f"{args.url}/#/live")
         tab_page.wait_for_timeout(3000)

@@ -199,6 +199,8 @@ def test_estops_reach_the_log_and_the_trial_page_shows_every_event(page: Any, se
         page.locator("#estop-clear:not([disabled])").click()
         wait_for(lambda: not _estop(server), 3, "cleared")
         time.sleep(0.5)
+    # the Live page marked them as they happened: two e-stops, two clears and the v_max change
+    wait_for(lambda: int(page.get_attribute("#speed-plot", "data-markers") or 0) >= 5, 5, "five live markers")
     server.api.post(f"/api/trials/{t['id']}/abort", headers=AUTH)
     server.wait_done(t["id"], 30)
     log = [json.loads(x) for x in server.api.get(f"/api/trials/{t['id']}/log").text.splitlines() if x.strip()]

@@ -18,6 +18,8 @@ let wsGen = 0;
 let pollTimer = null;
 let retryMs = 500;
 let startedAt = 0;
+let lastTick = 0; // the watchdog's previous run
+let resumedAt = 0; // when this page last ran again after a stall of its own
 
 /** The running (or the last) trial's time series: [[t_s, value], ...], track [[x, y]], events. */
 export const trace = { trialId: null, speed: [], vmax: [], track: [], events: [], last: null, refilled: false };
@@ -45,7 +47,6 @@ function record(s) {
     if (s.goal && prev.goal && (s.goal[0] !== prev.goal[0] || s.goal[1] !== prev.goal[1])) {
       mark(s.t_s, "goal", `(${s.goal[0].toFixed(2)}, ${s.goal[1].toFixed(2)})`);
     }
-    if (!!s.estop !== !!prev.estop) mark(s.t_s, s.estop ? "estop" : "estop_clear");
   }
   if (s.speed_mps != null) trace.speed.push([s.t_s, s.speed_mps]);
   if (s.v_max != null) trace.vmax.push([s.t_s, s.v_max]);
@@ -137,6 +138,10 @@ function onMessage(msg) {
     // stream snapshots carry the running trial's live fields only: keep the run state from before
     setStatus({ ...prev, ...msg, state: msg.trial_id ? "running" : prev.state });
   } else if (msg.type === "trial" || msg.type === "estop" || msg.type === "estop_ack") {
+    if (msg.type === "estop" && trace.trialId !== null && live.status?.state === "running") {
+      // the server's own word (engaged / released), at the running trial's latest time
+      mark(trace.last?.t_s ?? 0, msg.engaged ? "estop" : "estop_clear");
+    }
     emit(msg.type, msg);
     refreshStatus();
   }
@@ -168,8 +173,13 @@ function lost() {
 }
 
 function watchdog() {
+  const now = Date.now();
+  // a page that did not run for a while (its thread stalled, a background tab) cannot tell a
+  // silent stream from messages still waiting to be read: it judges again from when it runs
+  if (now - lastTick > 1000) resumedAt = now;
+  lastTick = now;
   // connected and silent, or never connected at all (a server frozen before its first message)
-  const quiet = Date.now() - (live.lastMessageAt || startedAt);
+  const quiet = now - Math.max(live.lastMessageAt || startedAt, resumedAt);
   if (live.connected !== false && quiet > (live.lastMessageAt ? STALE_MS : FIRST_MS)) lost();
 }
 

@@ -5,8 +5,10 @@
 // the picture's top row is the map's +y edge (as stack.world.render draws it).
 
 export class MapView {
-  constructor(canvas) {
+  /** ``maxHeightFrac``: the map's height at most this share of the window's (a page with more to show lowers it). */
+  constructor(canvas, { maxHeightFrac = 0.7 } = {}) {
     this.canvas = canvas;
+    this.maxHeightFrac = maxHeightFrac;
     this.image = null; // an ImageBitmap / HTMLImageElement / canvas, top row = +y
     this.geom = null; // {resolution, origin: [x, y, yaw], width, height}
     this.overlay = null; // fn(ctx, view)
@@ -50,7 +52,7 @@ export class MapView {
     const dpr = window.devicePixelRatio || 1;
     const w = cv.parentElement ? cv.parentElement.clientWidth : 600;
     const aspect = this.geom ? this.geom.height / this.geom.width : 0.5;
-    const h = this.geom ? Math.max(60, Math.min(w * aspect, window.innerHeight * 0.7)) : 120;
+    const h = this.geom ? Math.max(60, Math.min(w * aspect, window.innerHeight * this.maxHeightFrac)) : 120;
     const cssW = this.geom ? h / aspect : w;
     // resize the backing store only when the size changed: reallocating it on every draw (5 Hz on
     // the Live page) made each draw a long task that held the e-stop's handler back

@@ -36,7 +36,7 @@ export async function mount(root, { config }) {
   const stages = h("table", { class: "table compact", id: "stage-table" });
   const plot = h("canvas", { id: "speed-plot", class: "plot" });
   const mapCanvas = h("canvas", { id: "live-map", class: "mapcanvas" });
-  const view = new MapView(mapCanvas);
+  const view = new MapView(mapCanvas, { maxHeightFrac: 0.42 }); // map and 3D view both above the fold
   const viewer = h("div", { id: "viewer", class: "viewer" });
   const clickGoal = h("input", { id: "click-goal", type: "checkbox" });
   const vRange = h("input", { id: "live-vmax-range", type: "range", min: 0.5, max: config.v_max_ceiling, step: 0.1, value: 3 });
