@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request, status
 from fastapi.responses import Response, StreamingResponse
 from sqlalchemy import ColumnElement, func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import InstrumentedAttribute, Session
 
 from server.deps import RequireToken, SessionDep, SettingsDep, SupervisorDep
 from server.errors import AUTH_RESPONSES, ErrorBody
@@ -199,7 +199,7 @@ TrialQueryDep = Annotated[TrialQuery, Depends(trial_query)]
 
 
 def _select_trials(session: Session, q: TrialQuery, limit: int, offset: int) -> list[Trial]:
-    keys: dict[str, ColumnElement[Any]] = {
+    keys: dict[str, ColumnElement[Any] | InstrumentedAttribute[Any]] = {
         "id": Trial.id, "created_at": Trial.created_at, "v_max": Trial.v_max, "prediction": Trial.prediction,
         "world": Trial.world, "outcome": func.coalesce(Trial.operator_outcome, Trial.outcome), "reason": Trial.reason,
         "state": Trial.state, "time_to_goal_s": func.json_extract(Trial.metrics, "$.time_to_goal_s"),
