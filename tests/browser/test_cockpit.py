@@ -372,6 +372,12 @@ def test_on_a_tablet_the_map_and_3d_view_start_above_the_fold(browser: Any, serv
             top = page.locator(sel).bounding_box()["y"]
             assert top < 768, f"{sel} starts at {top:.0f} px, below the fold"
         assert "purple: latest plan" in page.inner_text("#page")  # not blue, the reference route's colour
+        page.locator("#viewer-toggle").click()  # show it (paused by default without a GPU), then resize it
+        page.locator("#viser-frame").wait_for()
+        box = page.locator(".viewer-box")
+        assert box.evaluate("(e) => getComputedStyle(e).resize") == "vertical"
+        box.evaluate("(e) => { e.style.height = '220px'; }")  # what dragging its corner does
+        assert abs(page.locator("#viser-frame").bounding_box()["height"] - 220) <= 2
     finally:
         ctx.close()
         server.idle()

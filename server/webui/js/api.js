@@ -16,6 +16,7 @@ export function tokenStatus() { return getToken() ? tokenState : "unset"; }
 export function setToken(token, state = "unverified") {
   if (token) sessionStorage.setItem(TOKEN_KEY, token); else sessionStorage.removeItem(TOKEN_KEY);
   tokenState = token ? state : "unset";
+  if (tokenState === "ok") clearBanner("token"); // its cause is gone
   for (const fn of listeners) fn(getToken(), tokenStatus());
 }
 
@@ -49,7 +50,7 @@ export async function verifyStoredToken() {
   if (getToken() !== token) return tokenStatus(); // changed meanwhile
   if (r.state === "wrong") {
     setToken(null);
-    showError(`The stored API token was refused: ${r.message}. Enter the right one (Token button).`);
+    showError(`The stored API token was refused: ${r.message}. Enter the right one (Token button).`, { key: "token" });
     return "wrong";
   }
   setToken(token, r.state);

@@ -53,9 +53,6 @@ async function route() {
 
 // ------------------------------------------------------------------ e-stop
 
-/** Engage the e-stop (kept for pages that call it). */
-export const estop = engage;
-
 async function clearEstop() {
   try { await post("/estop/clear"); showInfo("E-stop cleared"); } catch { /* banner shown */ }
 }

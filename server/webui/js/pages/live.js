@@ -158,7 +158,8 @@ export async function mount(root, { config }) {
     };
     toggle.addEventListener("click", () => { setViewerMode(viewerMode() === "on" ? "paused" : "on"); paint(); });
     paint();
-    viewer.replaceChildren(frame, note, h("div", { class: "row actions" }, toggle,
+    viewer.replaceChildren(h("div", { class: "viewer-box", title: "drag the corner to resize" }, frame), note,
+      h("div", { class: "row actions" }, toggle,
       h("a", { href: info.url, target: "_blank", rel: "noopener" }, `open ${info.url} in its own tab`)));
   } else {
     const guess = `${location.protocol}//${location.hostname}:${config.viser_port}/`;
