@@ -69,6 +69,8 @@ class ViserView:
         # loopback unless PREDNAV_VISER_HOST says otherwise (docs/hostile-input.md)
         self.server = viser.ViserServer(host=self.settings.viser_host, port=self.settings.viser_port,
                                         label="prednav", verbose=False)
+        # a narrow panel that folds away: in the console's embedded view the default one covered ~40 %
+        self.server.gui.configure_theme(control_layout="collapsible", control_width="small", show_share_button=False)
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/ground", width=40.0, height=40.0, cell_size=1.0, section_size=5.0,
                                    position=(0.0, 0.0, -0.01), shadow_opacity=0.0)

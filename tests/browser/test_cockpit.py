@@ -381,3 +381,36 @@ def test_on_a_tablet_the_map_and_3d_view_start_above_the_fold(browser: Any, serv
     finally:
         ctx.close()
         server.idle()
+
+
+def test_the_map_zooms_about_the_pointer_pans_by_dragging_and_clicks_stay_true(page: Any, server: Server) -> None:
+    page.goto(f"{server.url}/#/run")
+    page.select_option("#world-kind", "map")
+    page.select_option("#map", "building_31")
+    page.locator("#world-note").filter(has_text="building_31").wait_for()
+    canvas = page.locator("#preview")
+    box = canvas.bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+    def goal_after_click(x: float, y: float) -> tuple[float, float]:
+        page.mouse.click(x, y)  # a click on a map preview places the goal (custom poses)
+        return float(page.input_value("#goal-x")), float(page.input_value("#goal-y"))
+
+    at_fit = goal_after_click(cx, cy)
+    step_fit = goal_after_click(cx + 40, cy)[0] - at_fit[0]
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -600)  # zoom in about the pointer
+    wait_for(lambda: float(canvas.get_attribute("data-zoom") or 1) > 2, 5, "zoomed in")
+    zoom = float(canvas.get_attribute("data-zoom"))
+    assert goal_after_click(cx, cy) == pytest.approx(at_fit, abs=0.06)  # the point under the pointer stayed
+    assert goal_after_click(cx + 40, cy)[0] - at_fit[0] == pytest.approx(step_fit / zoom, abs=0.06)
+    before_drag = (page.input_value("#goal-x"), page.input_value("#goal-y"))
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx + 25, cy, steps=3)
+    page.mouse.move(cx + 50, cy, steps=3)
+    page.mouse.up()  # a drag pans (and places nothing)
+    assert (page.input_value("#goal-x"), page.input_value("#goal-y")) == before_drag
+    assert goal_after_click(cx + 50, cy) == pytest.approx(at_fit, abs=0.06)  # the point moved with the map
+    page.mouse.dblclick(cx, cy)
+    wait_for(lambda: canvas.get_attribute("data-zoom") == "1.00", 5, "the whole map again")

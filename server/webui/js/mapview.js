@@ -1,8 +1,12 @@
 // A world map on <canvas>: the server's preview PNG (or a grid decoded from a trial log) with
-// overlays in world coordinates, and clicks turned back into world coordinates.
+// overlays in world coordinates, and clicks turned back into world coordinates. Zoom with the
+// wheel (about the pointer), pan by dragging, double-click to fit again; ``follow`` keeps a
+// world point (the car) in the middle.
 //
 // Geometry follows OccupancyGrid: cell (row 0, col 0) has its corner at ``origin`` (x, y, yaw);
 // the picture's top row is the map's +y edge (as stack.world.render draws it).
+
+const MAX_ZOOM = 20;
 
 export class MapView {
   /** ``maxHeightFrac``: the map's height at most this share of the window's (a page with more to show lowers it). */
@@ -13,11 +17,35 @@ export class MapView {
     this.geom = null; // {resolution, origin: [x, y, yaw], width, height}
     this.overlay = null; // fn(ctx, view)
     this.onClick = null; // fn({x, y}) in the world frame [m]
+    this.zoom = 1; // 1: the whole map fits; up to MAX_ZOOM
+    this.pan = [0, 0]; // CSS px offset of the zoomed picture
+    this.follow = null; // [x, y] to keep in the middle, or null
+    this.onPan = null; // fn() when the operator starts dragging the map (a page may stop following)
+    let drag = null;
     canvas.addEventListener("click", (ev) => {
-      if (!this.onClick || !this.geom) return;
+      if (!this.onClick || !this.geom || (drag && drag.moved)) return;
       const r = canvas.getBoundingClientRect();
       this.onClick(this.toWorld(ev.clientX - r.left, ev.clientY - r.top));
     });
+    canvas.addEventListener("wheel", (ev) => {
+      if (!this.geom) return;
+      ev.preventDefault();
+      const r = canvas.getBoundingClientRect();
+      this.zoomAt(ev.clientX - r.left, ev.clientY - r.top, Math.exp(-ev.deltaY / 400));
+    }, { passive: false });
+    canvas.addEventListener("pointerdown", (ev) => { drag = { x: ev.clientX, y: ev.clientY, pan: [...this.pan], moved: false }; });
+    canvas.addEventListener("pointermove", (ev) => {
+      if (!drag || !(ev.buttons & 1)) return;
+      const dx = ev.clientX - drag.x, dy = ev.clientY - drag.y;
+      if (!drag.moved && Math.hypot(dx, dy) < 4) return; // a click, not a drag
+      if (!drag.moved && this.onPan) this.onPan();
+      drag.moved = true;
+      this.follow = null; // the operator looks elsewhere
+      this.pan = [drag.pan[0] + dx, drag.pan[1] + dy];
+      this.draw();
+    });
+    canvas.addEventListener("pointerup", () => { setTimeout(() => { drag = null; }, 0); });
+    canvas.addEventListener("dblclick", () => { this.zoom = 1; this.pan = [0, 0]; this.draw(); });
     this._resize = () => this.draw();
     window.addEventListener("resize", this._resize);
   }
@@ -26,8 +54,18 @@ export class MapView {
 
   setImage(image, geom) { this.image = image; this.geom = geom; this.draw(); }
 
-  /** CSS pixels per cell. */
-  get cellPx() { return this.geom ? this.canvas.clientWidth / this.geom.width : 1; }
+  /** CSS pixels per cell, zoom included. */
+  get cellPx() { return this.geom ? (this.zoom * this.canvas.clientWidth) / this.geom.width : 1; }
+
+  /** Zoom by ``factor`` keeping the point under canvas pixel (px, py) where it is. */
+  zoomAt(px, py, factor) {
+    const z = Math.min(MAX_ZOOM, Math.max(1, this.zoom * factor));
+    const k = z / this.zoom;
+    this.pan = [px - (px - this.pan[0]) * k, py - (py - this.pan[1]) * k];
+    this.zoom = z;
+    if (z === 1) this.pan = [0, 0];
+    this.draw();
+  }
 
   /** World xy [m] -> canvas CSS pixels. */
   toPixel(x, y) {
@@ -35,14 +73,14 @@ export class MapView {
     const [ox, oy, yaw] = origin;
     const dx = x - ox, dy = y - oy, c = Math.cos(yaw), s = Math.sin(yaw);
     const gx = (c * dx + s * dy) / resolution, gy = (-s * dx + c * dy) / resolution;
-    return [gx * this.cellPx, (height - gy) * this.cellPx];
+    return [gx * this.cellPx + this.pan[0], (height - gy) * this.cellPx + this.pan[1]];
   }
 
   /** Canvas CSS pixels -> world xy [m]. */
   toWorld(px, py) {
     const { resolution, origin, height } = this.geom;
     const [ox, oy, yaw] = origin;
-    const gx = px / this.cellPx, gy = height - py / this.cellPx;
+    const gx = (px - this.pan[0]) / this.cellPx, gy = height - (py - this.pan[1]) / this.cellPx;
     const lx = gx * resolution, ly = gy * resolution, c = Math.cos(yaw), s = Math.sin(yaw);
     return { x: ox + c * lx - s * ly, y: oy + s * lx + c * ly };
   }
@@ -69,8 +107,13 @@ export class MapView {
       ctx.fillText("no map", cssW / 2, h / 2);
       return;
     }
+    if (this.follow && this.zoom > 1) { // the followed point in the middle
+      const [u, v] = this.toPixel(this.follow[0], this.follow[1]);
+      this.pan = [this.pan[0] + cssW / 2 - u, this.pan[1] + h / 2 - v];
+    }
+    cv.dataset.zoom = this.zoom.toFixed(2);
     ctx.imageSmoothingEnabled = false;
-    ctx.drawImage(this.image, 0, 0, cssW, h);
+    ctx.drawImage(this.image, this.pan[0], this.pan[1], cssW * this.zoom, h * this.zoom);
     if (this.overlay) this.overlay(ctx, this);
   }
 

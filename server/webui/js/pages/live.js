@@ -39,6 +39,8 @@ export async function mount(root, { config }) {
   const view = new MapView(mapCanvas, { maxHeightFrac: 0.42 }); // map and 3D view both above the fold
   const viewer = h("div", { id: "viewer", class: "viewer" });
   const clickGoal = h("input", { id: "click-goal", type: "checkbox" });
+  const follow = h("input", { id: "follow-car", type: "checkbox", checked: localStorage.getItem("prednav.follow") === "1" });
+  follow.addEventListener("change", () => { localStorage.setItem("prednav.follow", follow.checked ? "1" : "0"); render(live.status); });
   const vRange = h("input", { id: "live-vmax-range", type: "range", min: 0.5, max: config.v_max_ceiling, step: 0.1, value: 3 });
   const vNum = h("input", { id: "live-vmax", type: "number", step: 0.1, value: 3 });
   vRange.addEventListener("input", () => { vNum.value = vRange.value; });
@@ -59,6 +61,8 @@ export async function mount(root, { config }) {
     h("div", { class: "stack" },
       card("Map", h("div", { class: "mapwrap" }, mapCanvas),
         h("label", { class: "inline" }, clickGoal, " a click on the map sends the car a new goal (PUT /api/goal)"),
+        h("label", { class: "inline" }, follow, " follow the car (when zoomed in)"),
+        h("p", { class: "hint" }, "wheel: zoom · drag: pan · double-click: the whole map"),
         h("p", { class: "hint" }, "black arrow: car · orange: the car's track · purple: latest plan · red ring: goal")),
       card("3D view (viser)", viewer))));
 
@@ -84,6 +88,7 @@ export async function mount(root, { config }) {
     if (s && s.goal) v.ring(ctx, s.goal[0], s.goal[1], "#e00000", 9);
     if (s && s.pose) v.arrow(ctx, s.pose.x, s.pose.y, s.pose.yaw, "#111", 12);
   };
+  view.onPan = () => { if (follow.checked) { follow.checked = false; localStorage.setItem("prednav.follow", "0"); } };
   view.onClick = async ({ x, y }) => {
     if (!clickGoal.checked) return;
     try { const r = await put("/goal", { goal: [+x.toFixed(2), +y.toFixed(2)] }); showInfo(r.detail); } catch { /* banner */ }
@@ -98,6 +103,7 @@ export async function mount(root, { config }) {
       loadMap(trialId);
     }
     const last = trace.last;
+    view.follow = follow.checked && last && last.pose ? [last.pose.x, last.pose.y] : null;
     const rows = [
       ["State", s ? (s.estop ? `${s.state} (E-STOP engaged)` : s.state) : "no answer"],
       ["Trial", trialId ? h("a", { href: `#/trials/${trialId}` }, `#${trialId}`) : "—"],
