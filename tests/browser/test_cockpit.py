@@ -32,7 +32,7 @@ def _context(browser: Any, token: str | None, **kw: Any) -> Any:
 
 def _moving(server: Server, **body: Any) -> dict[str, Any]:
     """A real-time trial, once the car is moving."""
-    t = server.trial(**{"world": "straight:3", "v_max": 1.0, "realtime": True, "timeout_s": 60, **body})
+    t = server.trial(**{"world": "l_turn:3", "v_max": 1.0, "realtime": True, "timeout_s": 90, **body})
     wait_for(lambda: (s := server.api.get("/api/status").json())["trial_id"] == t["id"] and (s["speed_mps"] or 0) > 0.3,
              60, "the trial moving")
     return t
@@ -157,7 +157,7 @@ def test_connection_lost_shows_within_a_second_and_greys_out_stale_values(browse
     try:
         page = ctx.new_page()
         page.goto(f"{srv.url}/#/live")
-        page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for()
+        page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for(timeout=30_000)
         assert page.locator("#conn-lost").is_hidden()
         srv.proc.send_signal(signal.SIGSTOP)  # a frozen server: the socket stays open, the stream goes silent
         t0 = time.monotonic()

@@ -139,7 +139,8 @@ async function detail(root, id) {
       bars: e.cells.map((c) => ({ label: `${c.prediction}\n${c.v_max} m/s`, value: c.n ? c.rate : 0, lo: c.n ? c.ci_low : undefined,
                                   hi: c.n ? c.ci_high : undefined, note: `${c.successes}/${c.n}` })),
       empty: "no cells" });
-    if (e.state === "done" || e.state === "aborted") clearInterval(timer);
+    // an aborted experiment's running trial ends a moment later: keep reading until nothing runs
+    if ((e.state === "done" || e.state === "aborted") && !e.progress.running && !e.progress.queued) clearInterval(timer);
   }
   await load();
   timer = setInterval(load, 2000);
