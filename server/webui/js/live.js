@@ -17,9 +17,9 @@ let ws = null;
 let wsGen = 0;
 let pollTimer = null;
 let retryMs = 500;
-let startedAt = 0;
 let lastTick = 0; // the watchdog's previous run
 let resumedAt = 0; // when this page last ran again after a stall of its own
+let socketAt = 0; // when the current socket was opened; 0 while waiting to reconnect
 
 /** The running (or the last) trial's time series: [[t_s, value], ...], track [[x, y]], events. */
 export const trace = { trialId: null, speed: [], vmax: [], track: [], events: [], last: null, refilled: false };
@@ -151,6 +151,7 @@ function onMessage(msg) {
 function connect() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   const gen = ++wsGen;
+  socketAt = Date.now();
   const sock = new WebSocket(`${proto}//${location.host}/api/stream`);
   ws = sock;
   sock.onmessage = (ev) => {
@@ -166,6 +167,7 @@ function connect() {
 /** The stream is gone (closed, or silent too long): say so at once, then reconnect with backoff. */
 function lost() {
   wsGen += 1; // a late close of the old socket changes nothing
+  socketAt = 0;
   try { ws?.close(); } catch { /* closing */ }
   setConnected(false);
   setTimeout(connect, retryMs);
@@ -178,13 +180,13 @@ function watchdog() {
   // silent stream from messages still waiting to be read: it judges again from when it runs
   if (now - lastTick > 1000) resumedAt = now;
   lastTick = now;
-  // connected and silent, or never connected at all (a server frozen before its first message)
-  const quiet = now - Math.max(live.lastMessageAt || startedAt, resumedAt);
-  if (live.connected !== false && quiet > (live.lastMessageAt ? STALE_MS : FIRST_MS)) lost();
+  if (!socketAt) return; // waiting to reconnect
+  // connected: silent since its last message; not yet: no first message since this socket opened
+  const heard = live.connected ? live.lastMessageAt : socketAt;
+  if (now - Math.max(heard, resumedAt) > (live.connected ? STALE_MS : FIRST_MS)) lost();
 }
 
 export function startLive() {
-  startedAt = Date.now();
   connect();
   refreshStatus();
   pollTimer = setInterval(refreshStatus, 2000);
