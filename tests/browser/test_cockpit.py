@@ -152,12 +152,24 @@ def own_server(tmp_path: Path, browser: Any) -> Iterator[Server]:
 
 def test_connection_lost_shows_within_a_second_and_greys_out_stale_values(browser: Any, own_server: Server) -> None:
     srv = own_server
-    t = _moving(srv)
     ctx = _context(browser, TOKEN)
     try:
         page = ctx.new_page()
-        page.goto(f"{srv.url}/#/live")
-        page.locator("#runstate").filter(has_text=f"running #{t['id']}").wait_for(timeout=30_000)
+        for attempt in range(3):  # a loaded machine may end a trial before the page is up (a worker declared hung)
+            t = _moving(srv)
+            page.goto(f"{srv.url}/#/live")
+            try:
+                shown = f"running #{t['id']}"
+                wait_for(lambda shown=shown: shown in page.inner_text("#runstate"), 30, "the page showing the trial")
+                break
+            except AssertionError:
+                done = srv.api.get(f"/api/trials/{t['id']}").json()
+                print(f"attempt {attempt + 1}: header {page.inner_text('#runstate')!r}, trial {done['state']} "
+                      f"{done['outcome']} ({done['message'][:120]})")
+                if done["state"] != "done":
+                    raise
+        else:
+            pytest.fail("no trial stayed running while the page loaded, in 3 attempts")
         assert page.locator("#conn-lost").is_hidden()
         srv.proc.send_signal(signal.SIGSTOP)  # a frozen server: the socket stays open, the stream goes silent
         t0 = time.monotonic()
@@ -290,8 +302,8 @@ def test_history_matches_a_part_of_the_world_name_refuses_contradictory_ranges_a
     page.fill("#f-world", "straight")  # "straight:3" is the label
     page.click("#filters button[type=submit]")
     page.locator("#page-info").filter(has_text=re.compile(r"of [1-9]")).wait_for()
-    rows = page.locator("#trials-table tbody tr[data-id]")
-    assert rows.count() >= 2 and all("straight:" in rows.nth(i).inner_text() for i in range(rows.count()))
+    texts = page.evaluate("[...document.querySelectorAll('#trials-table tbody tr[data-id]')].map((r) => r.innerText)")
+    assert len(texts) >= 2 and all("straight:" in t for t in texts), texts  # read at once: the list refreshes
     before = page.inner_text("#trials-table")
     page.fill("#f-vmin", "4")
     page.fill("#f-vmax", "2")
