@@ -50,9 +50,6 @@ export function engage(ev = null) {
   send();
 }
 
-/** Whether an e-stop is wanted but not yet delivered. */
-export function undelivered() { return pending; }
-
 async function send() {
   if (!pending || inFlight) return;
   clearTimeout(timer);

@@ -49,7 +49,7 @@ export const EVENT_STYLE = {
 /** A trace / log event ({t, what, detail}) as a plot marker. */
 export function markerOf(e) {
   const [color, label] = EVENT_STYLE[e.what] || ["#888", e.what];
-  return { x: e.t, color, label, what: e.what, title: `${label} ${e.detail || ""}`.trim() };
+  return { x: e.t, color, label };
 }
 
 /**
