@@ -73,6 +73,9 @@ def run(presses: int, page_name: str, viewer: str) -> dict[str, Any]:
             page.wait_for_selector(f"#runstate:has-text('running #{trial['id']}')")
             page.wait_for_timeout(3000)  # the 3D view loaded and drawing
             embedded = page.locator("#viser-frame").count() > 0
+            # an out-of-process iframe is a target of its own: the 3D view draws in another renderer
+            targets = browser.new_browser_cdp_session().send("Target.getTargets")["targetInfos"]
+            isolated = any(t["type"] == "iframe" for t in targets)
             drawing = embedded and page.get_attribute("#viewer", "data-mode") == "on"
             page.evaluate("window.__lag = []")
             to_send, to_answer = [], []
@@ -91,7 +94,8 @@ def run(presses: int, page_name: str, viewer: str) -> dict[str, Any]:
             lag = page.evaluate("window.__lag")
             browser.close()
         api.post(f"/api/trials/{trial['id']}/abort", headers=AUTH)
-        return {"page": page_name, "viewer_embedded": embedded, "viewer_drawing": drawing, "presses": presses,
+        return {"page": page_name, "viewer_embedded": embedded, "viewer_drawing": drawing,
+                "viewer_own_process": isolated, "presses": presses,
                 "press_to_send_ms": pct(to_send), "press_to_answer_ms": pct(to_answer),
                 "event_loop_lag_ms": pct(lag), "cpus": os.cpu_count()}
     finally:

@@ -147,7 +147,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def home() -> Response:
         if has_console:
-            return FileResponse(WEBUI_DIR / "index.html", headers={"Cache-Control": "no-cache"})
+            # Origin-Agent-Cluster: the console gets a renderer process of its own, apart from the embedded
+            # viser view (same site, another port): a CPU-drawn 3D view then no longer stalls the page that
+            # holds the e-stop (press -> answer p95 455 -> 97 ms, docs/reliability.md)
+            return FileResponse(WEBUI_DIR / "index.html", headers={"Cache-Control": "no-cache",
+                                                                   "Origin-Agent-Cluster": "?1"})
         return HTMLResponse(PLACEHOLDER_PAGE)
 
     return app

@@ -1,9 +1,12 @@
 """The 3D view (viser, server/viser_view.py): where it is, and replays loaded into it.
 
-``GET /api/viewer`` tells the console the view's URL (on the host the request came to) and its
-mode; ``GET /api/trials/{id}/replay`` loads that trial's log into the view and redirects the
-browser there (``?redirect=false``: answers the viewer info instead). Loading a replay changes
-only what the view shows (the same as its own "load replay" button), so it needs no token.
+Every browser has a view of its own, named by a key (server/viser_view.py). ``GET /api/viewer``
+tells the console the view's URL (on the host the request came to) and, with ``?view=<key>``, that
+view's address and mode; ``GET /api/trials/{id}/replay`` loads that trial's log into view ``key``
+(a new view when none is given, so a replay opened in a new tab leaves every other browser live) and
+redirects the browser there (``?redirect=false``: answers the viewer info instead);
+``POST /api/viewer/views/{key}/live`` takes a view back to the live trial. These change only what
+one view shows (the same as its own "load replay" button), so they need no token.
 """
 
 from __future__ import annotations
@@ -23,10 +26,18 @@ class ViewerPublic(BaseModel):
     enabled: bool = Field(description="whether this server runs the 3D view")
     url: str | None = Field(None, description="the view's address for a browser (viser)")
     replay_url: str = Field("/api/trials/{id}/replay", description="open with a trial id to replay it in the view")
-    mode: Literal["live", "replay"] | None = Field(None, description="live: follows the running trial; replay: a log")
+    view: str | None = Field(None, description="the view these fields describe (its key), when one was named")
+    mode: Literal["live", "replay"] | None = Field(None, description="the view's mode: live follows the running "
+                                                   "trial, replay shows a log")
     live_trial_id: int | None = Field(None, description="the trial the live view follows")
     replay_trial_id: int | None = Field(None, description="the trial whose log is loaded")
-    clients: int = Field(0, description="browsers connected to the view")
+    clients: int = Field(0, description="browsers connected to the 3D view")
+    view_clients: int = Field(0, description="browsers showing the named view")
+
+
+ViewKey = Annotated[str | None, Query(pattern=r"^[A-Za-z0-9_-]{1,64}$",
+                                      description="a view's key (1-64 letters, digits, '-' or '_'): each "
+                                      "browser's view is private, the console names its own")]
 
 
 def _view(request: Request) -> Any:
@@ -40,27 +51,39 @@ def _view(request: Request) -> Any:
 @router.get("/viewer", operation_id="getViewer", summary="The 3D view",
             description="Whether this server runs the live 3D view (viser), its address for a browser on "
             "the host the request came to, its mode (live or replay) and how many browsers watch.")
-def viewer_info(request: Request) -> ViewerPublic:
-    view = getattr(request.app.state, "viewer", None)
-    if view is None:
+def viewer_info(request: Request, view: ViewKey = None) -> ViewerPublic:
+    viewer = getattr(request.app.state, "viewer", None)
+    if viewer is None:
         return ViewerPublic(enabled=False)
-    return ViewerPublic(enabled=True, **view.info(request.url.hostname))
+    return ViewerPublic(enabled=True, **viewer.info(request.url.hostname, view))
 
 
 @router.get("/trials/{trial_id}/replay", responses={**NO_VIEW, 303: {"description": "to the view"},
                                                      404: {"description": "no such trial, or no log"}},
             response_model=ViewerPublic, operation_id="replayTrial", summary="Replay a trial in the 3D view")
 def replay_trial(trial_id: Annotated[int, Path(ge=1, le=2**53, description="the trial's id")], request: Request,
-                 redirect: Annotated[bool, Query(description="redirect the browser to the view")] = True) -> Response:
-    """Load trial ``trial_id``'s log into the 3D view (replay mode, paused at t = 0)."""
-    view = _view(request)
+                 redirect: Annotated[bool, Query(description="redirect the browser to the view")] = True,
+                 view: ViewKey = None) -> Response:
+    """Load trial ``trial_id``'s log into view ``view`` (a new view when none is named; replay mode,
+    paused at t = 0). Other browsers' views are untouched."""
+    viewer = _view(request)
     try:
-        view.load_replay(trial_id)
+        key = viewer.load_replay(trial_id, view)
     except LookupError as exc:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
     except ValueError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
-    info = ViewerPublic(enabled=True, **view.info(request.url.hostname))
+    info = ViewerPublic(enabled=True, **viewer.info(request.url.hostname, key))
     if redirect and info.url:
         return RedirectResponse(info.url, status_code=status.HTTP_303_SEE_OTHER)
     return Response(info.model_dump_json(), media_type="application/json")
+
+
+@router.post("/viewer/views/{key}/live", responses=NO_VIEW, response_model=ViewerPublic,
+             operation_id="viewLive", summary="Take a view back to the live trial")
+def view_live(key: Annotated[str, Path(pattern=r"^[A-Za-z0-9_-]{1,64}$", description="the view's key")],
+              request: Request) -> ViewerPublic:
+    """View ``key`` leaves its replay and follows the running trial again (its browsers only)."""
+    viewer = _view(request)
+    viewer.show_live(key)
+    return ViewerPublic(enabled=True, **viewer.info(request.url.hostname, key))

@@ -426,3 +426,46 @@ def test_the_map_zooms_about_the_pointer_pans_by_dragging_and_clicks_stay_true(p
     assert goal_after_click(cx + 50, cy) == pytest.approx(at_fit, abs=0.06)  # the point moved with the map
     page.mouse.dblclick(cx, cy)
     wait_for(lambda: canvas.get_attribute("data-zoom") == "1.00", 5, "the whole map again")
+
+
+def test_a_replay_in_one_browser_leaves_every_other_browsers_3d_view_live(browser: Any, server: Server) -> None:
+    server.idle()
+    done = server.trial(world="straight:3", v_max=1.0, timeout_s=2.0)["id"]
+    server.wait_done(done)
+    ctxs = [_context(browser, TOKEN, viewport={"width": 1440, "height": 900}) for _ in range(2)]
+    try:
+        pages = []
+        for ctx in ctxs:
+            ctx.add_init_script("localStorage.setItem('prednav.viewer', 'on')")  # drawing, though without a GPU
+            page = ctx.new_page()
+            page.goto(f"{server.url}/#/live")
+            page.locator("#viser-frame").wait_for()
+            pages.append(page)
+        a, b = pages
+        keys = [p.evaluate("sessionStorage.getItem('prednav.view')") for p in pages]
+        assert keys[0] != keys[1]
+
+        def view(k: str) -> dict[str, Any]:
+            return dict(server.api.get("/api/viewer", params={"view": k}).json())
+
+        wait_for(lambda: all(view(k)["view_clients"] == 1 for k in keys), 60, "each page's own 3D view connected")
+        live_id = _moving(server)["id"]
+        a.goto(f"{server.url}/#/trials/{done}")
+        a.locator("#replay-here").click()
+        a.locator(f"#viewer-badge[data-mode=replay]:has-text('REPLAY #{done}')").wait_for()
+        a.frame_locator("#viser-frame").get_by_text(f"REPLAY trial {done}").first.wait_for(state="attached",
+                                                                                           timeout=30_000)
+        b.wait_for_timeout(2500)  # more than one of b's badge polls
+        assert b.locator("#viewer-badge").get_attribute("data-mode") == "live"
+        b.frame_locator("#viser-frame").get_by_text(f"LIVE trial {live_id}").first.wait_for(state="attached",
+                                                                                            timeout=30_000)
+        assert view(keys[0])["mode"] == "replay" and view(keys[1])["mode"] == "live"
+        a.locator("#viewer-live").click()
+        a.locator("#viewer-badge[data-mode=live]").wait_for()
+        a.frame_locator("#viser-frame").get_by_text(f"LIVE trial {live_id}").first.wait_for(state="attached",
+                                                                                            timeout=30_000)
+        assert view(keys[0])["mode"] == "live"
+    finally:
+        for ctx in ctxs:
+            ctx.close()
+        server.idle()

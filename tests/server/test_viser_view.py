@@ -88,10 +88,10 @@ def test_clicking_the_ground_sets_the_goal_only_with_the_token(served: tuple[Tes
         time.sleep(0.5)
         vc.click((wall[0], wall[1], 10.0), down)
         time.sleep(0.5)
-        assert not view._armed[max(view._armed)]  # a wrong token arms nothing
+        assert not view.views[max(view.views)].armed  # a wrong token arms nothing
         vc.set_gui(token, TOKEN)
         vc.set_gui(arm, True)
-        wait_for(lambda: view._armed.get(max(view._armed)), 5, "the click armed by the token")
+        wait_for(lambda: view.views[max(view.views)].armed, 5, "the click armed by the token")
         before = view._live["goal"]
         for bad in (wall, off):
             vc.click((bad[0], bad[1], 10.0), down)
@@ -117,13 +117,16 @@ def test_a_logged_trial_replays_with_play_pause_seek_and_speed(served: tuple[Tes
     wait_done(client, tid)
     assert client.get("/api/trials/999999/replay", params={"redirect": False}).status_code == 404
     r = client.get(f"/api/trials/{tid}/replay", follow_redirects=False)
-    assert r.status_code == 303 and r.headers["location"] == client.get("/api/viewer").json()["url"]
-    info = client.get("/api/viewer").json()
+    assert r.status_code == 303
+    key = r.headers["location"].rsplit("/view/", 1)[1]  # a new view of its own
+    info = client.get("/api/viewer", params={"view": key}).json()
+    assert r.headers["location"] == info["url"] and info["view"] == key
     assert info["mode"] == "replay" and info["replay_trial_id"] == tid
-    vc = ViserClient(view.port)
+    vc = ViserClient(view.port, view=key)
     try:
-        wait_for(lambda: "/truth" in vc.scene_nodes(), 10, "the replayed trial's truth in the client")
-        player = view.player
+        wait_for(lambda: "/truth" in vc.scene_nodes() and view.players(key), 10,
+                 "the replayed trial in the client of that view")
+        player = view.players(key)[0]
         player.seek(0.0)
         n0 = len(car_positions(vc))
         player.set_speed(4.0)
@@ -140,8 +143,48 @@ def test_a_logged_trial_replays_with_play_pause_seek_and_speed(served: tuple[Tes
             player.set_speed(0.0)
     finally:
         vc.close()
-        view.show_live()
-    assert client.get("/api/viewer").json()["mode"] == "live"
+    assert client.post(f"/api/viewer/views/{key}/live").json()["mode"] == "live"
+    assert client.get("/api/viewer", params={"view": key}).json()["mode"] == "live"
+
+
+def _status(vc: ViserClient) -> str:
+    return vc.markdown(("**LIVE**", "**REPLAY**")) or ""  # the Status field: the view's mode first
+
+
+def test_each_browser_has_its_own_view_and_a_replay_in_one_leaves_the_others_live(
+        served: tuple[TestClient, Any]) -> None:
+    client, view = served
+    done = start(client, timeout_s=2.0, realtime=False)
+    wait_done(client, done)
+    a, b = ViserClient(view.port, view="tab-a"), ViserClient(view.port, view="tab-b")
+    try:
+        wait_for(lambda: _status(a) and _status(b), 10, "both browsers' Status fields")
+        r = client.get(f"/api/trials/{done}/replay", params={"view": "tab-a", "redirect": False})
+        assert r.status_code == 200 and r.json()["mode"] == "replay" and r.json()["view"] == "tab-a"
+        wait_for(lambda: _status(a).startswith(f"**REPLAY** trial {done}"), 10, "tab-a replaying")
+        time.sleep(0.5)  # what the replay drew has arrived
+        n_a = len(car_positions(a))
+        tid = start(client, timeout_s=6.0, realtime=True)
+        n_b = len(car_positions(b))
+        wait_for(lambda: len(car_positions(b)) >= n_b + 5, 30, "the live car moving in tab-b")
+        wait_for(lambda: _status(b).startswith(f"**LIVE** trial {tid}"), 10, "tab-b on the live trial")
+        assert _status(a).startswith(f"**REPLAY** trial {done}"), _status(a)
+        assert len(car_positions(a)) == n_a, "the live car was drawn into the replaying browser"
+        assert client.get("/api/viewer", params={"view": "tab-b"}).json()["mode"] == "live"
+        assert client.get("/api/viewer", params={"view": "tab-a"}).json()["mode"] == "replay"
+        a.close()  # a reload comes back to its replay
+        a = ViserClient(view.port, view="tab-a")
+        wait_for(lambda: _status(a).startswith(f"**REPLAY** trial {done}"), 10, "tab-a's replay after a reconnect")
+        assert client.post("/api/viewer/views/tab-a/live").json()["mode"] == "live"
+        wait_for(lambda: _status(a).startswith(f"**LIVE** trial {tid}"), 10, "tab-a back on the live trial")
+        assert _status(b).startswith(f"**LIVE** trial {tid}")
+        wait_done(client, tid)
+    finally:
+        a.close()
+        b.close()
+    for bad in ("a b", "x" * 65, "../etc"):
+        assert client.get("/api/viewer", params={"view": bad}).status_code == 422
+        assert client.get(f"/api/trials/{done}/replay", params={"view": bad}).status_code == 422
 
 
 def test_without_the_view_the_api_says_so(api: TestClient) -> None:

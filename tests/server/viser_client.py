@@ -28,8 +28,10 @@ def decode_frame(frame: bytes) -> list[dict[str, Any]]:
 class ViserClient:
     """Connects, records every message received (in a thread) until ``close``."""
 
-    def __init__(self, port: int, host: str = "127.0.0.1") -> None:
-        self.ws = connect(f"ws://{host}:{port}", subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+    def __init__(self, port: int, host: str = "127.0.0.1", view: str | None = None) -> None:
+        """``view``: the view key, in the WebSocket path as the console's address puts it."""
+        path = f"/view/{view}" if view else ""
+        self.ws = connect(f"ws://{host}:{port}{path}", subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
                           max_size=None, open_timeout=10)
         self.messages: list[dict[str, Any]] = []
         self.lock = threading.Lock()
@@ -76,6 +78,21 @@ class ViserClient:
             if m.get("type", "").startswith("Gui") and (m.get("props") or {}).get("label") == label:
                 return str(m["uuid"])
         return None
+
+    def markdown(self, startswith: str | tuple[str, ...]) -> str | None:
+        """The latest content of the GUI markdown created beginning with ``startswith`` (e.g. the
+        Status field: "**LIVE**" or "**REPLAY**"; viser coalesces a creation and its first updates)."""
+        uuid: str | None = None
+        content: str | None = None
+        for m in self.snapshot():
+            t = m.get("type", "")
+            props = m.get("props") or {}
+            if t == "GuiMarkdownMessage" and str(props.get("_markdown", "")).startswith(startswith):
+                uuid, content = str(m["uuid"]), str(props["_markdown"])
+            elif t == "GuiUpdateMessage" and uuid is not None and m.get("uuid") == uuid and "_markdown" in (
+                    m.get("updates") or {}):
+                content = str(m["updates"]["_markdown"])
+        return content
 
     def send(self, message: dict[str, Any]) -> None:
         self.ws.send(msgspec.msgpack.encode(message))

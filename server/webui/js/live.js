@@ -6,7 +6,7 @@
 // ``trace`` keeps the running trial's speed, v_max, track and events whatever page is open, and
 // refills them from the trial's log after a reload, so that the Live page's plots survive both.
 
-import { get } from "./api.js";
+import { api, get } from "./api.js";
 
 export const bus = new EventTarget();
 export const live = { status: null, connected: null, lastMessageAt: 0 }; // connected: null until known
@@ -199,17 +199,29 @@ export function stopLive() { clearInterval(pollTimer); ws?.close(); }
 
 let viewerCache = null;
 let viewerAt = 0;
+const VIEW_KEY = "prednav.view"; // this tab's 3D view: private to it, kept across reloads
+
+/** This tab's view key: the embedded 3D view's replay, follow and layers are this tab's alone. */
+export function viewKey() {
+  let k = sessionStorage.getItem(VIEW_KEY);
+  if (!k || !/^[A-Za-z0-9_-]{1,64}$/.test(k)) {
+    const b = crypto.getRandomValues(new Uint8Array(12));
+    k = "console-" + Array.from(b, (x) => x.toString(16).padStart(2, "0")).join("");
+    sessionStorage.setItem(VIEW_KEY, k);
+  }
+  return k;
+}
 
 /**
- * Where the viser 3D view is, as the server announces it: GET /api/viewer ({url, replay_url?}) or
- * a ``viewer_url`` in the status. null when the server announces none (the page then names the
- * port it would be on).
+ * Where this tab's viser 3D view is, as the server announces it: GET /api/viewer?view=<key>
+ * ({url, replay_url, mode, replay_trial_id}) or a ``viewer_url`` in the status. null when the server
+ * announces none (the page then names the port it would be on). ``fresh``: skip the 10 s cache.
  */
-export async function viewerInfo() {
-  if (viewerCache !== null && Date.now() - viewerAt < 10000) return viewerCache || null;
+export async function viewerInfo({ fresh = false } = {}) {
+  if (!fresh && viewerCache !== null && Date.now() - viewerAt < 10000) return viewerCache || null;
   let info = null;
   try {
-    const v = await get("/viewer", { quiet: true });
+    const v = await get(`/viewer?view=${viewKey()}`, { quiet: true });
     const url = v && (v.url || v.viewer_url || v.viser_url);
     if (url) info = { url: absolute(url), replayUrl: v.replay_url || null, raw: v };
   } catch { /* not offered */ }
@@ -219,6 +231,18 @@ export async function viewerInfo() {
   viewerCache = info || false;
   viewerAt = Date.now();
   return info;
+}
+
+/** Load trial ``id`` into this tab's 3D view (the Live page's), no other browser's. */
+export async function replayHere(id) {
+  await get(`/trials/${id}/replay?view=${viewKey()}&redirect=false`);
+  viewerCache = null;
+}
+
+/** This tab's 3D view back on the live trial. */
+export async function viewLive() {
+  await api("POST", `/viewer/views/${viewKey()}/live`);
+  viewerCache = null;
 }
 
 function absolute(url) {

@@ -5,7 +5,7 @@
 
 import { get, put, showInfo } from "../api.js";
 import { card, field, h, num } from "../dom.js";
-import { bus, live, trace, viewerInfo } from "../live.js";
+import { bus, live, trace, viewerInfo, viewLive } from "../live.js";
 import { loadBitmap, MapView } from "../mapview.js";
 import { linePlot, markerOf } from "../plot.js";
 import { abortRunning } from "./run.js";
@@ -29,7 +29,7 @@ function viewerMode() {
   const v = localStorage.getItem(VIEWER_KEY);
   return v === "on" || v === "paused" ? v : softwareGl() ? "paused" : "on";
 }
-function setViewerMode(v) { localStorage.setItem(VIEWER_KEY, v); }
+export function setViewerMode(v) { localStorage.setItem(VIEWER_KEY, v); }
 
 export async function mount(root, { config }) {
   const stats = h("dl", { class: "stats", id: "live-stats" });
@@ -147,26 +147,46 @@ export async function mount(root, { config }) {
 
   // ---------------------------------------------------------------- viser
   const info = await viewerInfo();
+  let badgeTimer = null;
   if (info) {
     const frame = h("iframe", { title: "viser 3D view", id: "viser-frame" });
     const note = h("p", { class: "hint", id: "viewer-note" });
     const toggle = h("button", { type: "button", id: "viewer-toggle" });
+    // LIVE / REPLAY: what this tab's own view shows (a replay here changes no other browser's view)
+    const badge = h("span", { class: "badge", id: "viewer-badge" });
+    const back = h("button", { type: "button", id: "viewer-live", hidden: true }, "Back to live");
+    const showMode = (v) => {
+      const replay = v && v.mode === "replay";
+      badge.textContent = replay ? `REPLAY #${v.replay_trial_id}` : "LIVE";
+      badge.className = `badge ${replay ? "replay" : "live"}`;
+      badge.dataset.mode = replay ? "replay" : "live";
+      back.hidden = !replay;
+    };
+    const pollMode = async () => {
+      const v = await viewerInfo({ fresh: true });
+      if (v && v.raw) showMode(v.raw);
+    };
+    back.addEventListener("click", async () => { await viewLive(); await pollMode(); });
+    showMode(info.raw);
     const paint = () => {
       const on = viewerMode() === "on";
-      // paused: unloaded, not only hidden (a hidden viewer still decodes every scene update on this page's thread)
+      // paused: unloaded, not only hidden (a hidden viewer still decodes every scene update)
       frame.hidden = !on;
       if (on && frame.getAttribute("src") !== info.url) frame.src = info.url;
       if (!on && frame.getAttribute("src") !== "about:blank") frame.src = "about:blank";
       toggle.textContent = on ? "Pause the 3D view" : "Show the 3D view";
       viewer.dataset.mode = on ? "on" : "paused";
       note.textContent = on ? "" : `The 3D view is paused${softwareGl() ? ": this browser draws 3D without a GPU, " +
-        "which slows this page and its e-stop (docs/reliability.md)" : ""}. The 2D map above stays live.`;
+        "a load on this machine's CPU (docs/reliability.md)" : ""}. The 2D map above stays live.`;
+      clearInterval(badgeTimer);
+      badgeTimer = on ? setInterval(pollMode, 2000) : null; // the view's own "load replay" changes its mode
     };
     toggle.addEventListener("click", () => { setViewerMode(viewerMode() === "on" ? "paused" : "on"); paint(); });
     paint();
-    viewer.replaceChildren(h("div", { class: "viewer-box", title: "drag the corner to resize" }, frame), note,
+    viewer.replaceChildren(h("div", { class: "row tight" }, badge, back),
+      h("div", { class: "viewer-box", title: "drag the corner to resize" }, frame), note,
       h("div", { class: "row actions" }, toggle,
-      h("a", { href: info.url, target: "_blank", rel: "noopener" }, `open ${info.url} in its own tab`)));
+      h("a", { href: info.url, target: "_blank", rel: "noopener" }, "open this view in its own tab")));
   } else {
     const guess = `${location.protocol}//${location.hostname}:${config.viser_port}/`;
     viewer.replaceChildren(h("div", { class: "placeholder", id: "viewer-placeholder" },
@@ -175,6 +195,7 @@ export async function mount(root, { config }) {
         " (PREDNAV_VISER_PORT), and it appears here.")));
   }
   return () => {
+    clearInterval(badgeTimer);
     bus.removeEventListener("status", onStatus); bus.removeEventListener("trial", onTrial);
     bus.removeEventListener("trace", onTrace); view.destroy();
   };

@@ -5,10 +5,11 @@
 
 import { api, get, put, showInfo } from "../api.js";
 import { card, date, download, field, h, num, outcomeBadge } from "../dom.js";
-import { eventDetail, nearestIndex, replayUrl, viewerInfo } from "../live.js";
+import { eventDetail, nearestIndex, replayHere, replayUrl, viewerInfo } from "../live.js";
 import { clearanceAt, decodeGrid, MapView, rampColor } from "../mapview.js";
 import { EVENT_STYLE, linePlot, markerOf } from "../plot.js";
 import { describeOutcome, OUTCOMES } from "../vocabulary.js";
+import { setViewerMode } from "./live.js";
 
 const POSE_COLUMNS = ["t_s", "x_m", "y_m", "yaw_rad", "v_mps", "delta_rad", "cmd_speed_mps", "cmd_steering_rad", "brake"];
 const CLEARANCE_CAP_M = 3.0;
@@ -109,8 +110,19 @@ export async function mount(root, { args }) {
 
   viewerInfo().then((info) => {
     const url = replayUrl(info, id);
-    replay.replaceChildren(url ? h("a", { href: url, target: "_blank", rel: "noopener", id: "replay-link" }, "Replay in the 3D view")
-                               : h("span", { class: "hint" }, "replay in the 3D view: not offered by this server yet"));
+    if (!url) {
+      replay.replaceChildren(h("span", { class: "hint" }, "replay in the 3D view: not offered by this server yet"));
+      return;
+    }
+    // a new tab gets a view of its own; "on the Live page" loads this tab's view: no other browser's changes
+    const here = h("button", { type: "button", id: "replay-here" }, "Replay on the Live page");
+    here.addEventListener("click", async () => {
+      await replayHere(id);
+      setViewerMode("on");
+      location.hash = "#/live";
+    });
+    replay.replaceChildren(here, " ",
+      h("a", { href: url, target: "_blank", rel: "noopener", id: "replay-link" }, "Replay in a new tab"));
   });
 
   if (!t.has_log) {
