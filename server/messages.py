@@ -101,11 +101,14 @@ class SetGoal:
     trial_id: int
     xy: tuple[float, float]  # [m] in the world (or, on the car, the mapper's) frame
     seq: int = 0
+    yaw: float | None = None  # the goal's heading [rad], logged and drawn (Controls.goal_yaw)
 
     def __post_init__(self) -> None:
         if len(self.xy) != 2:
             raise ValueError(f"SetGoal.xy must be [x, y], got {self.xy!r}")
         _finite("SetGoal.xy", *self.xy)
+        if self.yaw is not None:
+            _finite("SetGoal.yaw", self.yaw)
 
 
 @dataclass(frozen=True, slots=True)
@@ -225,11 +228,13 @@ class Status:
     stage_ms: dict[str, float]  # latest compute time per stage [ms]
     replan_hz: float  # measured on the wall clock
     realtime_factor: float  # trial s per wall s
+    goal_yaw: float | None = None  # the goal's heading when the operator gave one [rad]
 
     def live(self) -> JsonDict:
         """The fields of StatusPublic this snapshot fills (``updated_at`` is ``wall``)."""
         return {"t_s": self.t_s, "pose": self.pose, "speed_mps": self.speed_mps, "v_max": self.v_max,
-                "goal": self.goal, "distance_to_goal_m": self.distance_to_goal_m, "path": self.path,
+                "goal": self.goal, "goal_yaw": self.goal_yaw, "distance_to_goal_m": self.distance_to_goal_m,
+                "path": self.path,
                 "stage_ms": self.stage_ms,
                 "rates": {"replan_hz": self.replan_hz, "realtime_factor": self.realtime_factor},
                 "updated_at": self.wall}

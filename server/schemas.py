@@ -6,6 +6,7 @@ ranges bounded) and ``*Public`` responses. Units are in the field names and desc
 
 from __future__ import annotations
 
+import math
 from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
@@ -129,6 +130,8 @@ class StatusPublic(BaseModel):
     speed_mps: float | None = Field(None, description="the car's speed at the snapshot [m/s]")
     v_max: float | None = Field(None, description="the running trial's speed limit [m/s]")
     goal: list[float] | None = Field(None, description="goal [x, y] in the world frame [m]")
+    goal_yaw: float | None = Field(None, description="the goal's heading, when the operator gave one (PUT /api/goal) "
+                                   "[rad]")
     distance_to_goal_m: float | None = Field(None, description="straight-line distance to the goal [m]")
     path: list[list[float]] | None = Field(None, description="latest smoothed path, decimated, [[x, y], ...] [m]")
     stage_ms: dict[str, float] = Field(default_factory=dict, description="latest compute time per stage [ms]")
@@ -360,6 +363,9 @@ class VMaxUpdate(Strict):
 
 class GoalUpdate(Strict):
     goal: tuple[Finite, Finite] = Field(description="new goal [x, y] in the world frame [m]")
+    yaw: Finite | None = Field(None, ge=-2 * math.pi, le=2 * math.pi,
+                               description="the goal's heading [rad], as rviz's 2D goal pose: logged with the goal "
+                               "and drawn; the planner plans to the position (the paper's goal, Sec. IV)")
 
 
 class ControlPublic(BaseModel):

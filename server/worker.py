@@ -175,6 +175,7 @@ class _Trial:
             distance_to_goal_m=_r(s.distance_to_goal_m), path=path,
             stage_ms={k: _r(v) for k, v in s.stage_ms.items()},
             replan_hz=_r(self._replan_hz, 2), realtime_factor=_r(self._rtf, 2),
+            goal_yaw=None if s.goal_yaw is None else _r(s.goal_yaw, 4),
         ))
         self._send_maps(s, now)
         if self.view is not None:
@@ -253,7 +254,8 @@ def apply_request(msg: object, events: Outbox, jobs: Jobs, state: _State) -> Rep
                         c.abort = True
                     case SetVMax(value=value):
                         c.v_max = float(value)
-                    case SetGoal(xy=(x, y)):
+                    case SetGoal(xy=(x, y), yaw=yaw):
+                        c.goal_yaw = None if yaw is None else float(yaw)  # before the position: taken with it
                         c.goal_xy = (float(x), float(y))
                     case End():
                         c.end = True

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 from typing import Any
 
@@ -86,14 +87,17 @@ def _world_grid(request: Request, cur: Running) -> tuple[OccupancyGrid, float]:
             operation_id="setGoal", summary="Send the running trial to a new goal")
 def set_goal(body: GoalUpdate, request: Request, supervisor: SupervisorDep) -> ControlPublic:
     """Send the running trial to a new goal, which must be on the map, free and clear of walls (a
-    hardware trial's goal is in the mapper's frame and taken as given)."""
+    hardware trial's goal is in the mapper's frame and taken as given); with an optional heading
+    ``yaw``, logged and drawn, not planned for (the planner plans to the position)."""
     from stack.runtime.worlds import check_pose
 
     cur = _running(supervisor)
     if cur.vehicle != "vesc":  # the car has no ground truth: its goal is in the mapper's frame, unchecked
         grid, radius = _world_grid(request, cur)
         check_pose(grid, Pose2D(body.goal[0], body.goal[1], 0.0), radius, "goal")
-    applied = supervisor.command(SetGoal(cur.trial_id, body.goal))
+    yaw = None if body.yaw is None else math.remainder(body.yaw, 2 * math.pi)  # in [-pi, pi]
+    applied = supervisor.command(SetGoal(cur.trial_id, body.goal, yaw=yaw))
+    heading = "" if yaw is None else f", heading {math.degrees(yaw):.0f} deg"
     return ControlPublic(trial_id=cur.trial_id, applied=applied,
-                         detail=f"goal ({body.goal[0]:g}, {body.goal[1]:g}) from the next replan" if applied
+                         detail=f"goal ({body.goal[0]:g}, {body.goal[1]:g}){heading} from the next replan" if applied
                          else "the trial ended")

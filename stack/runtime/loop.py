@@ -64,7 +64,9 @@ class Controls:
     mux's e-stop latch (SafetyConfig.watchdog_period_s). ``abort`` ends the trial as aborted.
     ``end`` ends it normally: on the car the operator then judges its outcome (None); a simulated
     trial ends as aborted. Both are read at every replan and tracking tick. ``v_max`` and
-    ``goal_xy`` are taken at the next replan and cleared.
+    ``goal_xy`` are taken at the next replan and cleared; ``goal_yaw`` (None: no heading) goes with
+    ``goal_xy``. The planner plans to the goal's position, as the paper's (Sec. IV): the heading is
+    the operator's intent, logged and drawn (an rviz-style 2D goal pose), not planned for.
 
     ``brake_now`` is set by a platform that can brake from any thread at once, between ticks
     (SimPlatform.brake_now: the simulated car, whose next physics step then brakes); the server's
@@ -78,6 +80,7 @@ class Controls:
         self.end = False
         self.v_max: float | None = None
         self.goal_xy: tuple[float, float] | None = None
+        self.goal_yaw: float | None = None
         self.brake_now: Callable[[], tuple[float, float]] | None = None
 
 
@@ -216,6 +219,7 @@ class AutonomyLoop(Generic[R]):
                  goal_xy: tuple[float, float], timeout_s: float, controls: Controls) -> None:
         self.platform, self.clock, self.recorder = platform, clock, recorder
         self.predictor, self.cfg, self.controls = predictor, config, controls
+        self.goal_yaw: float | None = None  # an operator's goal heading (Controls.goal_yaw)
         self.v_max, self.goal_xy, self.timeout_s = v_max, goal_xy, timeout_s
         self.cycle = ControlCycle(config, planner_rng)
         loop = config.loop
@@ -364,7 +368,11 @@ class AutonomyLoop(Generic[R]):
             self.recorder.event(t, "v_max", v_max=self.v_max)
         if c.goal_xy is not None:
             self.goal_xy, c.goal_xy = (float(c.goal_xy[0]), float(c.goal_xy[1])), None
-            self.recorder.event(t, "goal", goal=list(self.goal_xy))
+            self.goal_yaw, c.goal_yaw = c.goal_yaw, None
+            if self.goal_yaw is None:
+                self.recorder.event(t, "goal", goal=list(self.goal_xy))
+            else:
+                self.recorder.event(t, "goal", goal=list(self.goal_xy), yaw=self.goal_yaw)
 
     def _requested(self, t: float) -> Ending | None:
         if self.controls.interrupt:
@@ -443,5 +451,6 @@ class AutonomyLoop(Generic[R]):
     def _publish(self, t: float) -> None:
         truth = self.platform.truth()
         if truth is not None:
-            self.recorder.status(t, truth, v_max=self.v_max, goal_xy=self.goal_xy, observed=self.observed,
+            self.recorder.status(t, truth, v_max=self.v_max, goal_xy=self.goal_xy, goal_yaw=self.goal_yaw,
+                                 observed=self.observed,
                                  planning=self.planning, command=self.command)

@@ -48,6 +48,7 @@ class LiveStatus:
     stage_ms: dict[str, float]  # latest compute time per stage
     steer_rad: float = 0.0  # the car's steering angle delta [rad]
     command: DriveCommand = BRAKE  # the latest 50 Hz command sent to the car
+    goal_yaw: float | None = None  # the goal's heading, when the operator gave one [rad]
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,13 +206,14 @@ class TrialRecorder:
     # ------------------------------------------------------------------ live status
 
     def status(self, t: float, truth: State, *, v_max: float, goal_xy: tuple[float, float],
-               observed: OccupancyGrid | None, planning: OccupancyGrid | None, command: DriveCommand) -> None:
+               goal_yaw: float | None = None, observed: OccupancyGrid | None, planning: OccupancyGrid | None,
+               command: DriveCommand) -> None:
         observer = self.observer
         if observer is None:
             return
         status = LiveStatus(
             t_s=t, pose=Pose2D(truth.x, truth.y, truth.theta), speed_mps=truth.v, v_max=v_max, goal_xy=goal_xy,
-            distance_to_goal_m=math.hypot(truth.x - goal_xy[0], truth.y - goal_xy[1]),
+            goal_yaw=goal_yaw, distance_to_goal_m=math.hypot(truth.x - goal_xy[0], truth.y - goal_xy[1]),
             observed_map=observed, planning_map=planning, cycle=self.latest,
             stage_ms={k: 1e3 * v for k, v in self.latency.latest().items()}, steer_rad=truth.delta,
             command=command)

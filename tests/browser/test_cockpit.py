@@ -8,6 +8,7 @@ rates, and the E-STOP keeps its place. Each test reproduces a defect the console
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import time
@@ -469,3 +470,30 @@ def test_a_replay_in_one_browser_leaves_every_other_browsers_3d_view_live(browse
         for ctx in ctxs:
             ctx.close()
         server.idle()
+
+
+def test_a_drag_on_the_live_map_sends_a_goal_with_the_heading_dragged(page: Any, server: Server) -> None:
+    t = _moving(server)
+    page.goto(f"{server.url}/#/live")
+    canvas = page.locator("#live-map")
+    wait_for(lambda: canvas.evaluate("(c) => Boolean(c.mapView && c.mapView.geom)"), 20, "the live map drawn")
+    goal = server.api.get("/api/status").json()["goal"]  # a valid goal: the trial's own
+    page.check("#click-goal")
+    box = canvas.bounding_box()
+    u, v = canvas.evaluate("(c, g) => c.mapView.toPixel(g[0], g[1])", goal)
+    x0, y0 = box["x"] + u, box["y"] + v
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x0, y0 - 20, steps=3)  # up the screen: +y in the world, a heading of +90 deg
+    page.mouse.move(x0, y0 - 60, steps=3)
+    page.mouse.up()
+    s = wait_for(lambda: (s := server.api.get("/api/status").json())["goal_yaw"] is not None and s, 10,
+                 "the goal's heading in the status")
+    assert s["trial_id"] == t["id"] and s["goal_yaw"] == pytest.approx(math.pi / 2, abs=0.05)
+    assert s["goal"] == pytest.approx(goal, abs=0.1)
+    page.locator("#banner").filter(has_text="heading 90 deg").wait_for()
+    box = canvas.bounding_box()  # the banner moved it down, and the observed map has grown
+    u, v = canvas.evaluate("(c, g) => c.mapView.toPixel(g[0], g[1])", goal)
+    page.mouse.click(box["x"] + u, box["y"] + v)  # a click: a position without a heading
+    wait_for(lambda: server.api.get("/api/status").json()["goal_yaw"] is None, 10, "a goal without a heading")
+    server.idle()

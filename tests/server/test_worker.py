@@ -5,6 +5,7 @@ its trial ``error`` and a new worker takes over."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import time
@@ -104,16 +105,22 @@ def test_v_max_and_goal_reach_the_running_trial(live: TestClient) -> None:
     r = live.put("/api/v_max", json={"v_max": 1.5}, headers=AUTH)
     assert r.status_code == 200 and r.json()["applied"] and r.json()["trial_id"] == tid
     goal = [round(before["pose"]["x"], 2), round(before["pose"]["y"] - 3.0, 2)]
-    r = live.put("/api/goal", json={"goal": goal}, headers=AUTH)
-    assert r.status_code == 200 and r.json()["applied"], r.text
+    for bad in (7.0, "1.0", float("nan")):  # a heading out of [-2 pi, 2 pi], a string, not finite: nothing sent
+        r = live.put("/api/goal", content=json.dumps({"goal": goal, "yaw": bad}), headers={
+            **AUTH, "Content-Type": "application/json"})
+        assert r.status_code == 422 and "yaw" in r.text, r.text
+    assert live.get("/api/status").json()["goal"] != goal
+    r = live.put("/api/goal", json={"goal": goal, "yaw": 4.0}, headers=AUTH)  # an rviz-style pose: 4 rad = -131 deg
+    assert r.status_code == 200 and r.json()["applied"] and "heading -131 deg" in r.json()["detail"], r.text
     s = wait_for(lambda: (s := live.get("/api/status").json())["v_max"] == 1.5 and s["goal"] == goal and s, 5,
                  "status showing the new v_max and goal")
-    assert s["trial_id"] == tid
+    assert s["trial_id"] == tid and s["goal_yaw"] == pytest.approx(4.0 - 2 * math.pi, abs=1e-4)
     live.post(f"/api/trials/{tid}/abort", headers=AUTH)
     wait_done(live, tid)
     events = [r for r in log_records(live, tid) if r["kind"] == "event"]
     assert {"what": "v_max", "v_max": 1.5} in [{k: e[k] for k in ("what", "v_max") if k in e} for e in events]
-    assert any(e["what"] == "goal" and e["goal"] == goal for e in events)
+    assert any(e["what"] == "goal" and e["goal"] == goal and e["yaw"] == pytest.approx(4.0 - 2 * math.pi)
+               for e in events)
 
 
 def test_one_trial_at_a_time_interactive_first(live: TestClient) -> None:

@@ -102,7 +102,8 @@ export function nearestIndex(times, t) {
 export function eventDetail(r) {
   switch (r.what) {
     case "v_max": return `${r.v_max} m/s`;
-    case "goal": return r.goal ? `(${(+r.goal[0]).toFixed(2)}, ${(+r.goal[1]).toFixed(2)})` : "";
+    case "goal": return r.goal ? `(${(+r.goal[0]).toFixed(2)}, ${(+r.goal[1]).toFixed(2)})` +
+      (r.yaw != null ? `, heading ${Math.round((r.yaw * 180) / Math.PI)}°` : "") : "";
     case "recovery": return `attempt ${r.attempt}`;
     case "estop": case "estop_clear": return r.speed_mps != null ? `at ${(+r.speed_mps).toFixed(2)} m/s` : "";
     case "plan_failure": return [r.status, r.dt_status].filter(Boolean).join(", ");

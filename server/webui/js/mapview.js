@@ -8,10 +8,13 @@
 
 const MAX_ZOOM = 20;
 
+const CLICK_SLOP_PX = 4; // a press that moves less is a click
+
 export class MapView {
   /** ``maxHeightFrac``: the map's height at most this share of the window's (a page with more to show lowers it). */
   constructor(canvas, { maxHeightFrac = 0.7 } = {}) {
     this.canvas = canvas;
+    canvas.mapView = this; // scripts and tests turn world points into pixels with it (toPixel)
     this.maxHeightFrac = maxHeightFrac;
     this.image = null; // an ImageBitmap / HTMLImageElement / canvas, top row = +y
     this.geom = null; // {resolution, origin: [x, y, yaw], width, height}
@@ -21,9 +24,15 @@ export class MapView {
     this.pan = [0, 0]; // CSS px offset of the zoomed picture
     this.follow = null; // [x, y] to keep in the middle, or null
     this.onPan = null; // fn() when the operator starts dragging the map (a page may stop following)
+    // rviz's "2D Goal Pose": while poseMode() is true a press places a pose and a drag gives its
+    // heading (the map does not pan); onPose({x, y, yaw}) on release, yaw null for a plain click
+    this.poseMode = () => false;
+    this.onPose = null;
+    this.poseDraft = null; // {x, y, yaw} while dragging, for the page's overlay
     let drag = null;
+    const at = (ev) => { const r = canvas.getBoundingClientRect(); return this.toWorld(ev.clientX - r.left, ev.clientY - r.top); };
     canvas.addEventListener("click", (ev) => {
-      if (!this.onClick || !this.geom || (drag && drag.moved)) return;
+      if (!this.onClick || !this.geom || (drag && (drag.moved || drag.pose))) return;
       const r = canvas.getBoundingClientRect();
       this.onClick(this.toWorld(ev.clientX - r.left, ev.clientY - r.top));
     });
@@ -33,18 +42,37 @@ export class MapView {
       const r = canvas.getBoundingClientRect();
       this.zoomAt(ev.clientX - r.left, ev.clientY - r.top, Math.exp(-ev.deltaY / 400));
     }, { passive: false });
-    canvas.addEventListener("pointerdown", (ev) => { drag = { x: ev.clientX, y: ev.clientY, pan: [...this.pan], moved: false }; });
+    canvas.addEventListener("pointerdown", (ev) => {
+      const pose = Boolean(this.geom && this.onPose && this.poseMode());
+      drag = { x: ev.clientX, y: ev.clientY, pan: [...this.pan], moved: false, pose, from: pose ? at(ev) : null };
+      if (pose) { canvas.setPointerCapture?.(ev.pointerId); this.poseDraft = { ...drag.from, yaw: null }; this.draw(); }
+    });
     canvas.addEventListener("pointermove", (ev) => {
       if (!drag || !(ev.buttons & 1)) return;
       const dx = ev.clientX - drag.x, dy = ev.clientY - drag.y;
-      if (!drag.moved && Math.hypot(dx, dy) < 4) return; // a click, not a drag
+      if (!drag.moved && Math.hypot(dx, dy) < CLICK_SLOP_PX) return; // a click, not a drag
+      if (drag.pose) { // the heading points from the press to the pointer
+        drag.moved = true;
+        const p = at(ev);
+        this.poseDraft = { ...drag.from, yaw: Math.atan2(p.y - drag.from.y, p.x - drag.from.x) };
+        this.draw();
+        return;
+      }
       if (!drag.moved && this.onPan) this.onPan();
       drag.moved = true;
       this.follow = null; // the operator looks elsewhere
       this.pan = [drag.pan[0] + dx, drag.pan[1] + dy];
       this.draw();
     });
-    canvas.addEventListener("pointerup", () => { setTimeout(() => { drag = null; }, 0); });
+    canvas.addEventListener("pointerup", () => {
+      if (drag && drag.pose && this.poseDraft) {
+        const pose = this.poseDraft;
+        this.poseDraft = null;
+        this.draw();
+        this.onPose(pose);
+      }
+      setTimeout(() => { drag = null; }, 0);
+    });
     canvas.addEventListener("dblclick", () => { this.zoom = 1; this.pan = [0, 0]; this.draw(); });
     this._resize = () => this.draw();
     window.addEventListener("resize", this._resize);
@@ -115,6 +143,8 @@ export class MapView {
     ctx.imageSmoothingEnabled = false;
     ctx.drawImage(this.image, this.pan[0], this.pan[1], cssW * this.zoom, h * this.zoom);
     if (this.overlay) this.overlay(ctx, this);
+    const d = this.poseDraft;
+    if (d) { this.ring(ctx, d.x, d.y, "#e00000", 9); if (d.yaw != null) this.arrow(ctx, d.x, d.y, d.yaw, "#e00000", 26); }
   }
 
   // ------------------------------------------------------------------ overlay helpers

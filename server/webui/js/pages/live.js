@@ -60,10 +60,10 @@ export async function mount(root, { config }) {
       card("Stages", h("p", { class: "hint" }, "latest compute time per stage [ms] of the running (or the last) trial"), stages)),
     h("div", { class: "stack" },
       card("Map", h("div", { class: "mapwrap" }, mapCanvas),
-        h("label", { class: "inline" }, clickGoal, " a click on the map sends the car a new goal (PUT /api/goal)"),
+        h("label", { class: "inline" }, clickGoal, " a click on the map sends the car a new goal, a drag its heading too (PUT /api/goal)"),
         h("label", { class: "inline" }, follow, " follow the car (when zoomed in)"),
         h("p", { class: "hint" }, "wheel: zoom · drag: pan · double-click: the whole map"),
-        h("p", { class: "hint" }, "black arrow: car · orange: the car's track · purple: latest plan · red ring: goal")),
+        h("p", { class: "hint" }, "black arrow: car · orange: the car's track · purple: latest plan · red ring: goal (red arrow: its heading)")),
       card("3D view (viser)", viewer))));
 
   // ---------------------------------------------------------------- state
@@ -86,12 +86,15 @@ export async function mount(root, { config }) {
     if (s && s.path) v.polyline(ctx, s.path, "#8a2be2", 2);
     for (const e of trace.events) if (e.x != null) { const m = markerOf(e); v.flag(ctx, e.x, e.y, m.color, m.label); }
     if (s && s.goal) v.ring(ctx, s.goal[0], s.goal[1], "#e00000", 9);
+    if (s && s.goal && s.goal_yaw != null) v.arrow(ctx, s.goal[0], s.goal[1], s.goal_yaw, "#e00000", 22);
     if (s && s.pose) v.arrow(ctx, s.pose.x, s.pose.y, s.pose.yaw, "#111", 12);
   };
   view.onPan = () => { if (follow.checked) { follow.checked = false; localStorage.setItem("prednav.follow", "0"); } };
-  view.onClick = async ({ x, y }) => {
-    if (!clickGoal.checked) return;
-    try { const r = await put("/goal", { goal: [+x.toFixed(2), +y.toFixed(2)] }); showInfo(r.detail); } catch { /* banner */ }
+  // rviz's 2D goal pose: a click sends a position, a press-and-drag a position and the heading dragged
+  view.poseMode = () => clickGoal.checked;
+  view.onPose = async ({ x, y, yaw }) => {
+    const body = { goal: [+x.toFixed(2), +y.toFixed(2)], ...(yaw == null ? {} : { yaw: +yaw.toFixed(4) }) };
+    try { const r = await put("/goal", body); showInfo(r.detail); } catch { /* banner */ }
   };
 
   function render(s) {

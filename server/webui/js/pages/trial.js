@@ -151,7 +151,9 @@ export async function mount(root, { args }) {
   for (const e of log.events) if (e.what === "v_max") vmaxLine.push([e.t, vmaxLine[vmaxLine.length - 1][1]], [e.t, e.v_max]);
   vmaxLine.push([tEnd, vmaxLine[vmaxLine.length - 1][1]]);
   speedPlot.dataset.vmax = [...new Set(vmaxLine.map((p) => p[1]))].join(","); // the limits drawn, in order
-  const goals = [log.header?.goal, ...log.events.filter((e) => e.what === "goal").map((e) => e.goal)].filter(Boolean);
+  // [x, y] or, from an operator's 2D goal pose, [x, y, yaw]
+  const goals = [log.header?.goal, ...log.events.filter((e) => e.what === "goal")
+    .map((e) => (e.goal && e.yaw != null ? [...e.goal, e.yaw] : e.goal))].filter(Boolean);
   let cursor = null; // the scrubber's time [s]
   let clrSeries = []; // the clearance plot's (needs the log's truth grid)
   if (log.header && log.header.truth) {
@@ -164,7 +166,11 @@ export async function mount(root, { args }) {
       }
       const s = log.header.start;
       if (s) v.arrow(ctx, s[0], s[1], s[2], "#00b000", 13);
-      goals.forEach((g, i) => v.ring(ctx, g[0], g[1], i === goals.length - 1 ? "#e00000" : "rgba(224,0,0,0.35)", 9));
+      goals.forEach((g, i) => {
+        const color = i === goals.length - 1 ? "#e00000" : "rgba(224,0,0,0.35)";
+        v.ring(ctx, g[0], g[1], color, 9);
+        if (g.length > 2 && g[2] != null) v.arrow(ctx, g[0], g[1], g[2], color, 22);
+      });
       for (const e of events) if (e.x != null && e.what !== "plan_ok") { const m = markerOf(e); v.flag(ctx, e.x, e.y, m.color, m.label); }
       const at = cursor === null ? poses[poses.length - 1] : poses[nearestIndex(times, cursor)];
       if (at) v.arrow(ctx, at[1], at[2], at[3], "#111", 11);
