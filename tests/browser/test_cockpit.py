@@ -13,6 +13,7 @@ import re
 import signal
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,16 @@ def _context(browser: Any, token: str | None, **kw: Any) -> Any:
     return ctx
 
 
+@contextmanager
+def _page(browser: Any, token: str | None, **kw: Any) -> Iterator[Any]:
+    """A page in a browser context of its own (its own storage: the token, or none), closed after."""
+    ctx = _context(browser, token, **kw)
+    try:
+        yield ctx.new_page()
+    finally:
+        ctx.close()
+
+
 def _moving(server: Server, **body: Any) -> dict[str, Any]:
     """A real-time trial, once the car is moving."""
     t = server.trial(**{"world": "l_turn:3", "v_max": 1.0, "realtime": True, "timeout_s": 90, **body})
@@ -45,9 +56,7 @@ def _estop(server: Server) -> bool:
 
 def test_a_wrong_token_is_refused_when_entered_and_never_shown_as_set(browser: Any, server: Server) -> None:
     server.idle()
-    ctx = _context(browser, None)
-    try:
-        page = ctx.new_page()
+    with _page(browser, None) as page:
         page.goto(f"{server.url}/#/run")
         page.locator("#token-dialog").wait_for(state="visible")
         page.fill("#token-input", WRONG)
@@ -60,84 +69,72 @@ def test_a_wrong_token_is_refused_when_entered_and_never_shown_as_set(browser: A
         page.click("#token-ok")
         page.locator("#token-btn[data-state=ok]").filter(has_text="Token ✓").wait_for()
         assert page.evaluate("sessionStorage.getItem('prednav.token')") == TOKEN
-    finally:
-        ctx.close()
 
 
 def test_a_stored_wrong_token_is_found_at_start_up(browser: Any, server: Server) -> None:
     server.idle()
-    ctx = _context(browser, WRONG)
-    try:
-        page = ctx.new_page()
+    with _page(browser, WRONG) as page:
         page.goto(f"{server.url}/#/history")
         page.locator("#banner").filter(has_text="stored API token was refused").wait_for()
         assert page.locator("#token-btn").get_attribute("data-state") == "unset"
-    finally:
-        ctx.close()
 
 
 def test_estop_with_a_refused_token_says_not_delivered_and_goes_out_once_the_token_is_right(
         browser: Any, server: Server) -> None:
     _moving(server)
-    ctx = _context(browser, TOKEN)
     try:
-        page = ctx.new_page()
-        page.goto(f"{server.url}/#/live")
-        page.locator("#token-btn[data-state=ok]").wait_for()
-        page.evaluate(f"sessionStorage.setItem('prednav.token', {WRONG!r})")  # e.g. the server's token rotated
-        page.click("#estop")
-        fail = page.locator("#estop-fail")
-        fail.wait_for(state="visible")
-        assert "refused the token (401" in page.inner_text("#estop-fail-why")
-        assert _estop(server) is False
-        page.fill("#estop-fail-token", TOKEN)
-        page.press("#estop-fail-token", "Enter")
-        wait_for(lambda: _estop(server), 3, "the e-stop engaged")
-        fail.wait_for(state="hidden")
-        wait_for(lambda: (server.api.get("/api/status").json()["speed_mps"] or 0) < 0.05, 20, "the car stopped")
+        with _page(browser, TOKEN) as page:
+            page.goto(f"{server.url}/#/live")
+            page.locator("#token-btn[data-state=ok]").wait_for()
+            page.evaluate(f"sessionStorage.setItem('prednav.token', {WRONG!r})")  # e.g. the server's token rotated
+            page.click("#estop")
+            fail = page.locator("#estop-fail")
+            fail.wait_for(state="visible")
+            assert "refused the token (401" in page.inner_text("#estop-fail-why")
+            assert _estop(server) is False
+            page.fill("#estop-fail-token", TOKEN)
+            page.press("#estop-fail-token", "Enter")
+            wait_for(lambda: _estop(server), 3, "the e-stop engaged")
+            fail.wait_for(state="hidden")
+            wait_for(lambda: (server.api.get("/api/status").json()["speed_mps"] or 0) < 0.05, 20, "the car stopped")
     finally:
-        ctx.close()
         server.idle()
 
 
 def test_estop_without_a_token_is_never_behind_the_token_dialog_on_a_tablet(browser: Any, server: Server) -> None:
     _moving(server)
-    ctx = _context(browser, None, viewport={"width": 820, "height": 1180}, has_touch=True, is_mobile=True)
     try:
-        page = ctx.new_page()
-        page.goto(f"{server.url}/#/live")
-        page.locator("#token-dialog").wait_for(state="visible")  # asks for the token at start
-        page.tap("#estop")  # a tablet has no Esc: the button must take the tap with the dialog open
-        page.locator("#estop-fail").wait_for(state="visible")
-        assert "no API token" in page.inner_text("#estop-fail-why")
-        assert not page.locator("#token-dialog").is_visible()  # the e-stop's own field replaced it
-        page.fill("#estop-fail-token", TOKEN)
-        page.tap("#estop-fail-send")
-        wait_for(lambda: _estop(server), 3, "the e-stop engaged")
-        page.locator("#estop-fail").wait_for(state="hidden")
+        with _page(browser, None, viewport={"width": 820, "height": 1180}, has_touch=True, is_mobile=True) as page:
+            page.goto(f"{server.url}/#/live")
+            page.locator("#token-dialog").wait_for(state="visible")  # asks for the token at start
+            page.tap("#estop")  # a tablet has no Esc: the button must take the tap with the dialog open
+            page.locator("#estop-fail").wait_for(state="visible")
+            assert "no API token" in page.inner_text("#estop-fail-why")
+            assert not page.locator("#token-dialog").is_visible()  # the e-stop's own field replaced it
+            page.fill("#estop-fail-token", TOKEN)
+            page.tap("#estop-fail-send")
+            wait_for(lambda: _estop(server), 3, "the e-stop engaged")
+            page.locator("#estop-fail").wait_for(state="hidden")
     finally:
-        ctx.close()
         server.idle()
 
 
 def test_estop_keeps_trying_while_the_server_does_not_answer(browser: Any, server: Server) -> None:
     _moving(server)
-    ctx = _context(browser, TOKEN)
     try:
-        page = ctx.new_page()
-        page.goto(f"{server.url}/#/live")
-        page.locator("#token-btn[data-state=ok]").wait_for()
-        page.route("**/api/estop", lambda route: route.abort("connectionrefused"))  # the network drops it
-        page.keyboard.press("Escape")
-        page.locator("#estop-fail").wait_for(state="visible")
-        assert "did not answer" in page.inner_text("#estop-fail-why")
-        page.locator("#estop-fail-tries").filter(has_text=re.compile(r"^[3-9]\d* tries")).wait_for(timeout=5_000)
-        assert _estop(server) is False
-        page.unroute("**/api/estop")  # (a request the route still holds is given up after 2 s and re-sent)
-        page.locator("#estop-fail").wait_for(state="hidden", timeout=6_000)
-        assert _estop(server) is True
+        with _page(browser, TOKEN) as page:
+            page.goto(f"{server.url}/#/live")
+            page.locator("#token-btn[data-state=ok]").wait_for()
+            page.route("**/api/estop", lambda route: route.abort("connectionrefused"))  # the network drops it
+            page.keyboard.press("Escape")
+            page.locator("#estop-fail").wait_for(state="visible")
+            assert "did not answer" in page.inner_text("#estop-fail-why")
+            page.locator("#estop-fail-tries").filter(has_text=re.compile(r"^[3-9]\d* tries")).wait_for(timeout=5_000)
+            assert _estop(server) is False
+            page.unroute("**/api/estop")  # (a request the route still holds is given up after 2 s and re-sent)
+            page.locator("#estop-fail").wait_for(state="hidden", timeout=6_000)
+            assert _estop(server) is True
     finally:
-        ctx.close()
         server.idle()
 
 
@@ -153,9 +150,7 @@ def own_server(tmp_path: Path, browser: Any) -> Iterator[Server]:
 
 def test_connection_lost_shows_within_a_second_and_greys_out_stale_values(browser: Any, own_server: Server) -> None:
     srv = own_server
-    ctx = _context(browser, TOKEN)
-    try:
-        page = ctx.new_page()
+    with _page(browser, TOKEN) as page:
         for attempt in range(3):  # a loaded machine may end a trial before the page is up (a worker declared hung)
             t = _moving(srv)
             page.goto(f"{srv.url}/#/live")
@@ -196,8 +191,6 @@ def test_connection_lost_shows_within_a_second_and_greys_out_stale_values(browse
               f"{closed_at[0] - t0:.2f} s and the bar showed {shown - closed_at[0]:.2f} s later")
         assert shown - closed_at[0] <= 1.0
         srv.proc.wait(20)
-    finally:
-        ctx.close()
 
 
 def test_estops_reach_the_log_and_the_trial_page_shows_every_event(page: Any, server: Server) -> None:
@@ -358,9 +351,7 @@ def test_a_large_experiment_asks_first_and_aborted_trials_stay_out_of_its_rates(
 @pytest.mark.parametrize("width", [1440, 1024, 820])
 def test_the_estop_keeps_its_place_when_clear_appears(browser: Any, server: Server, width: int) -> None:
     server.idle()
-    ctx = _context(browser, TOKEN, viewport={"width": width, "height": 900})
-    try:
-        page = ctx.new_page()
+    with _page(browser, TOKEN, viewport={"width": width, "height": 900}) as page:
         page.goto(f"{server.url}/#/live")
         page.locator("#token-btn[data-state=ok]").wait_for()
         box = page.locator("#estop").bounding_box()
@@ -370,29 +361,25 @@ def test_the_estop_keeps_its_place_when_clear_appears(browser: Any, server: Serv
         assert page.locator("#estop").bounding_box() == box
         page.click("#estop-clear")
         wait_for(lambda: not _estop(server), 3, "cleared")
-    finally:
-        ctx.close()
 
 
 def test_on_a_tablet_the_map_and_3d_view_start_above_the_fold(browser: Any, server: Server) -> None:
     _moving(server)
-    ctx = _context(browser, TOKEN, viewport={"width": 1024, "height": 768})
     try:
-        page = ctx.new_page()
-        page.goto(f"{server.url}/#/live")
-        page.locator("#live-map").wait_for()
-        for sel in ("#live-map", "#viewer", "#speed-plot", "#live-stats"):
-            top = page.locator(sel).bounding_box()["y"]
-            assert top < 768, f"{sel} starts at {top:.0f} px, below the fold"
-        assert "purple: latest plan" in page.inner_text("#page")  # not blue, the reference route's colour
-        page.locator("#viewer-toggle").click()  # show it (paused by default without a GPU), then resize it
-        page.locator("#viser-frame").wait_for()
-        box = page.locator(".viewer-box")
-        assert box.evaluate("(e) => getComputedStyle(e).resize") == "vertical"
-        box.evaluate("(e) => { e.style.height = '220px'; }")  # what dragging its corner does
-        assert abs(page.locator("#viser-frame").bounding_box()["height"] - 220) <= 2
+        with _page(browser, TOKEN, viewport={"width": 1024, "height": 768}) as page:
+            page.goto(f"{server.url}/#/live")
+            page.locator("#live-map").wait_for()
+            for sel in ("#live-map", "#viewer", "#speed-plot", "#live-stats"):
+                top = page.locator(sel).bounding_box()["y"]
+                assert top < 768, f"{sel} starts at {top:.0f} px, below the fold"
+            assert "purple: latest plan" in page.inner_text("#page")  # not blue, the reference route's colour
+            page.locator("#viewer-toggle").click()  # show it (paused by default without a GPU), then resize it
+            page.locator("#viser-frame").wait_for()
+            box = page.locator(".viewer-box")
+            assert box.evaluate("(e) => getComputedStyle(e).resize") == "vertical"
+            box.evaluate("(e) => { e.style.height = '220px'; }")  # what dragging its corner does
+            assert abs(page.locator("#viser-frame").bounding_box()["height"] - 220) <= 2
     finally:
-        ctx.close()
         server.idle()
 
 
