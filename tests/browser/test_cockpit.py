@@ -484,3 +484,24 @@ def test_a_drag_on_the_live_map_sends_a_goal_with_the_heading_dragged(page: Any,
     page.mouse.click(box["x"] + u, box["y"] + v)  # a click: a position without a heading
     wait_for(lambda: server.api.get("/api/status").json()["goal_yaw"] is None, 10, "a goal without a heading")
     server.idle()
+
+
+def test_the_live_columns_resize_by_dragging_the_splitter_and_keep_their_width(page: Any, server: Server) -> None:
+    page.goto(f"{server.url}/#/live")
+    split, left, canvas = page.locator("#live-split"), page.locator(".cols.live > .stack").first, page.locator("#live-map")
+    split.wait_for()
+    cols = page.locator(".cols.live").bounding_box()
+    w0, map0 = left.bounding_box()["width"], canvas.bounding_box()["width"]
+    box = split.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + 100)
+    page.mouse.down()
+    page.mouse.move(cols["x"] + 0.3 * cols["width"], box["y"] + 100, steps=5)
+    page.mouse.up()
+    assert left.bounding_box()["width"] == pytest.approx(0.3 * cols["width"], abs=0.02 * cols["width"])
+    assert left.bounding_box()["width"] < w0 - 50
+    wait_for(lambda: canvas.bounding_box()["width"] > map0 + 50, 5, "the map wider in the wider column")
+    page.reload()
+    split.wait_for()
+    assert left.bounding_box()["width"] == pytest.approx(0.3 * cols["width"], abs=0.02 * cols["width"])
+    split.dblclick()
+    assert left.bounding_box()["width"] == pytest.approx(w0, abs=2)

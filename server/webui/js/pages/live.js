@@ -24,6 +24,34 @@ export function softwareGl() {
   } catch { return true; }
 }
 
+const SPLIT_KEY = "prednav.liveSplit"; // the left column's share of the width, this browser's choice
+
+/** The splitter between Live's columns: drag to share the width (25-75 %), double-click to reset. */
+function resizableColumns(cols, split) {
+  const apply = (f) => {
+    if (f) cols.style.setProperty("--left", `${(100 * f).toFixed(1)}%`);
+    else cols.style.removeProperty("--left");
+    cols.dataset.split = f ? f.toFixed(3) : "";
+    window.dispatchEvent(new Event("resize")); // maps and plots redraw at their new width
+  };
+  const stored = parseFloat(localStorage.getItem(SPLIT_KEY));
+  if (stored >= 0.25 && stored <= 0.75) apply(stored);
+  split.addEventListener("pointerdown", (ev) => {
+    split.setPointerCapture(ev.pointerId);
+    const move = (e) => {
+      const r = cols.getBoundingClientRect();
+      const f = Math.min(0.75, Math.max(0.25, (e.clientX - r.left) / r.width));
+      apply(f);
+      localStorage.setItem(SPLIT_KEY, String(f));
+    };
+    const up = () => { split.removeEventListener("pointermove", move); split.removeEventListener("pointerup", up); };
+    split.addEventListener("pointermove", move);
+    split.addEventListener("pointerup", up);
+    ev.preventDefault();
+  });
+  split.addEventListener("dblclick", () => { localStorage.removeItem(SPLIT_KEY); apply(null); });
+}
+
 /** The embedded 3D view draws unless paused; by default it is paused where there is no GPU. */
 function viewerMode() {
   const v = localStorage.getItem(VIEWER_KEY);
@@ -51,20 +79,24 @@ export async function mount(root, { config }) {
   const ended = h("p", { id: "live-ended", class: "hint", "aria-live": "polite" });
   const abortBtn = h("button", { id: "live-abort", class: "warn", type: "button", onclick: () => abortRunning() }, "Abort trial");
 
-  root.append(h("div", { class: "cols live" },
-    h("div", { class: "stack" },
+  const split = h("div", { class: "splitter", id: "live-split", role: "separator", "aria-orientation": "vertical",
+                            title: "drag to resize the columns (double-click: as they were)" });
+  const cols = h("div", { class: "cols live" }, h("div", { class: "stack" },
       card("Run", stats, ended, h("div", { class: "row actions" }, abortBtn),
         field(`v_max of the running trial [m/s] (ceiling ${config.v_max_ceiling})`,
               h("div", { class: "row tight" }, vRange, vNum, applyV))),
       card("Speed", plot, h("p", { class: "hint" }, "markers: e-stops, clears, goal and v_max changes, recoveries, plan failures")),
       card("Stages", h("p", { class: "hint" }, "latest compute time per stage [ms] of the running (or the last) trial"), stages)),
+    split,
     h("div", { class: "stack" },
       card("Map", h("div", { class: "mapwrap" }, mapCanvas),
         h("label", { class: "inline" }, clickGoal, " a click on the map sends the car a new goal, a drag its heading too (PUT /api/goal)"),
         h("label", { class: "inline" }, follow, " follow the car (when zoomed in)"),
         h("p", { class: "hint" }, "wheel: zoom · drag: pan · double-click: the whole map"),
         h("p", { class: "hint" }, "black arrow: car · orange: the car's track · purple: latest plan · red ring: goal (red arrow: its heading)")),
-      card("3D view (viser)", viewer))));
+      card("3D view (viser)", viewer)));
+  root.append(cols);
+  resizableColumns(cols, split);
 
   // ---------------------------------------------------------------- state
   let trialId = null;
