@@ -5,6 +5,7 @@ the goal only with the token and only where PUT /api/goal would accept it; a log
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -185,6 +186,22 @@ def test_each_browser_has_its_own_view_and_a_replay_in_one_leaves_the_others_liv
     for bad in ("a b", "x" * 65, "../etc"):
         assert client.get("/api/viewer", params={"view": bad}).status_code == 422
         assert client.get(f"/api/trials/{done}/replay", params={"view": bad}).status_code == 422
+
+
+def test_a_building_is_framed_at_the_car_s_start_not_whole(served: tuple[TestClient, Any]) -> None:
+    client, view = served
+    vc = ViserClient(view.port, view="building")
+    try:
+        x, y, _ = client.get("/api/worlds/building_31@1").json()["start"]
+        wait_done(client, start(client, world="building_31@1", prediction="none", timeout_s=1.0, realtime=False))
+        look = wait_for(lambda: [m["look_at"] for m in vc.snapshot() if m.get("type") == "SetCameraLookAtMessage"
+                                 and abs(m["look_at"][0] - x) < 3 and abs(m["look_at"][1] - y) < 3], 10,
+                        "the camera looking at the start")
+        assert look[-1][2] == pytest.approx(0.0)
+        pos = [m["position"] for m in vc.snapshot() if m.get("type") == "SetCameraPositionMessage"][-1]
+        assert math.hypot(pos[0] - x, pos[1] - y) < 8 and pos[2] < 12  # near the car, not 1.05 x the building
+    finally:
+        vc.close()
 
 
 def test_without_the_view_the_api_says_so(api: TestClient) -> None:
