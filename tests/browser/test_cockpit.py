@@ -488,7 +488,8 @@ def test_a_drag_on_the_live_map_sends_a_goal_with_the_heading_dragged(page: Any,
 
 def test_the_live_columns_resize_by_dragging_the_splitter_and_keep_their_width(page: Any, server: Server) -> None:
     page.goto(f"{server.url}/#/live")
-    split, left, canvas = page.locator("#live-split"), page.locator(".cols.live > .stack").first, page.locator("#live-map")
+    split, canvas = page.locator("#live-split"), page.locator("#live-map")
+    left = page.locator(".cols.live > .stack").first
     split.wait_for()
     cols = page.locator(".cols.live").bounding_box()
     w0, map0 = left.bounding_box()["width"], canvas.bounding_box()["width"]
@@ -505,3 +506,20 @@ def test_the_live_columns_resize_by_dragging_the_splitter_and_keep_their_width(p
     assert left.bounding_box()["width"] == pytest.approx(0.3 * cols["width"], abs=0.02 * cols["width"])
     split.dblclick()
     assert left.bounding_box()["width"] == pytest.approx(w0, abs=2)
+
+
+def test_the_embedded_3d_view_draws_in_a_renderer_process_of_its_own(browser: Any, server: Server) -> None:
+    """Its WebGL (on a CPU here) held the e-stop page's thread for seconds when both shared a process."""
+    with _page(browser, TOKEN) as page:
+        page.context.add_init_script("localStorage.setItem('prednav.viewer', 'on')")
+        page.goto(f"{server.url}/#/live")
+        src = page.locator("#viser-frame").get_attribute("src")
+        assert src and src.startswith("http://")
+        cdp = browser.new_browser_cdp_session()
+
+        def frame_targets() -> list[dict[str, Any]]:
+            return [t for t in cdp.send("Target.getTargets")["targetInfos"] if t["type"] == "iframe"]
+
+        iframes = wait_for(frame_targets, 20, "the 3D view as an out-of-process frame")
+        assert any(t["url"].split("?")[0] == src.split("?")[0] for t in iframes), iframes
+        cdp.detach()
