@@ -45,11 +45,21 @@ Each solve starts from the smoothed path the horizon point lies on when the prob
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import fcntl
 import logging
 import math
+import os
+import pathlib
+import shlex
+import shutil
+import sys
+import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import cv2
@@ -65,6 +75,7 @@ from stack.vehicle import bicycle
 
 log = logging.getLogger(__name__)
 
+JIT_NAME = "prednav_dt_nlp"  # TranscriptionConfig.compile = "cached": the generated source's name
 NX = 6  # stage state: [x, y, v, theta, delta, dt]
 NU = 2
 
@@ -155,6 +166,52 @@ def signed_values(window: ClearanceWindow) -> NDArray[np.float64]:
     return np.ascontiguousarray(v).ravel(order="C")
 
 
+def jit_cache_dir() -> pathlib.Path:
+    """Where compiled DT objects are kept: $PREDNAV_JIT_CACHE, else $XDG_CACHE_HOME/prednav/jit,
+    else ~/.cache/prednav/jit (a cache: deleting it costs one compile)."""
+    if os.environ.get("PREDNAV_JIT_CACHE"):
+        return pathlib.Path(os.environ["PREDNAV_JIT_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(pathlib.Path.home() / ".cache")
+    return pathlib.Path(base) / "prednav" / "jit"
+
+
+@contextlib.contextmanager
+def _jit_lock(on: bool) -> Iterator[None]:
+    """One process at a time builds a compiled DT: CasADi writes the source to the cwd under one
+    name (JIT_NAME.c), which a second process must not rewrite or remove in the middle."""
+    if not on:
+        yield
+        return
+    try:
+        jit_cache_dir().mkdir(parents=True, exist_ok=True)
+        f = open(jit_cache_dir() / ".lock", "a")  # noqa: SIM115 (held across the yield)
+    except OSError:
+        yield
+        return
+    with f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _jit_options(config: TranscriptionConfig, directory: str) -> dict[str, Any] | None:
+    """nlpsol's options that compile the NLP's functions through control/jit_cc.py; None without a
+    C compiler. Compiled, one DT solve took about half the time at -O0 (docs/bench/dt.md)."""
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        log.warning("DT: no C compiler (%s) for TranscriptionConfig.compile = 'cached': it runs uncompiled", cc)
+        return None
+    front = pathlib.Path(__file__).with_name("jit_cc.py")
+    command = " ".join(shlex.quote(a) for a in (sys.executable, str(front), str(jit_cache_dir()), cc))
+    # the same name in every process: CasADi prefixes the generated symbols with it, so the source
+    # (JIT_NAME.c, written to the cwd) is the same and jit_cc.py finds its object cached
+    return {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": False, "jit_name": JIT_NAME,
+            "jit_options": {"compiler": command, "linker": cc, "flags": list(config.compile_flags), "cleanup": False,
+                            "directory": directory + "/", "verbose": False}}
+
+
 class DirectTranscription:
     """The DT solver, built once per (config, vehicle); call ``solve`` every control cycle."""
 
@@ -168,8 +225,19 @@ class DirectTranscription:
         nlp = self._build_nlp()
         self._lbg, self._ubg = nlp.lbg, nlp.ubg
         self._clearance_rows, self._clearance_knots = nlp.clearance_rows, nlp.clearance_knots
-        self._cold = self._make_solver(nlp.problem, nlp.equality, warm=False)
-        self._warm = self._make_solver(nlp.problem, nlp.equality, warm=True)
+        jit_dir = tempfile.mkdtemp(prefix="prednav-dt-jit-") if config.compile == "cached" else None
+        self._jit = _jit_options(config, jit_dir) if jit_dir is not None else None
+        with _jit_lock(self._jit is not None):
+            self._cold = self._make_solver(nlp.problem, nlp.equality, warm=False)
+            self._warm = self._make_solver(nlp.problem, nlp.equality, warm=True)
+            if jit_dir is not None:  # the libraries are loaded: their files may go
+                shutil.rmtree(jit_dir, ignore_errors=True)
+                pathlib.Path(f"{JIT_NAME}.c").unlink(missing_ok=True)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the NLP's functions run as compiled C (``TranscriptionConfig.compile``)."""
+        return self._jit is not None
 
     # ------------------------------------------------------------------ building
 
@@ -267,7 +335,14 @@ class DirectTranscription:
                 fatrop.update(mu_init=1e-4, bound_push=1e-4)
             opts = {"print_time": False, "error_on_fail": False, "structure_detection": "auto",
                     "equality": equality, "fatrop": fatrop}
-        return ca.nlpsol(f"dt_{cfg.solver}_{'warm' if warm else 'cold'}", cfg.solver, nlp, opts)
+        name = f"dt_{cfg.solver}_{'warm' if warm else 'cold'}"
+        if self._jit is not None:
+            try:
+                return ca.nlpsol(name, cfg.solver, nlp, {**opts, **self._jit})
+            except RuntimeError as exc:  # no working compiler: the same NLP in CasADi's virtual machine
+                log.warning("DT: compiling the NLP failed, it runs uncompiled (slower): %s", str(exc)[-300:])
+                self._jit = None
+        return ca.nlpsol(name, cfg.solver, nlp, opts)
 
     # ------------------------------------------------------------------ solving
 

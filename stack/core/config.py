@@ -598,6 +598,12 @@ class TranscriptionConfig:
     # "path": start from the smoothed path when the problem carries it (control/guess.py), else
     # "shifted": the previous solution shifted in time
     initial_guess: str = "path"
+    # "cached": CasADi generates C for the NLP's functions and a C compiler ($CC, else gcc) builds
+    # them with compile_flags, each object kept in the JIT cache ($PREDNAV_JIT_CACHE, else
+    # ~/.cache/prednav/jit; control/jit_cc.py) so a process compiles only what no process compiled
+    # before; without a compiler, "off": CasADi's virtual machine (docs/bench/dt.md)
+    compile: str = "cached"
+    compile_flags: tuple[str, ...] = ("-O0",)
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
@@ -630,6 +636,11 @@ class TranscriptionConfig:
                               f"got {self.initial_guess!r}")
         if self.window_cells < 8:
             raise ConfigError(f"TranscriptionConfig.window_cells must be >= 8, got {self.window_cells}")
+        if self.compile not in ("cached", "off"):
+            raise ConfigError(f"TranscriptionConfig.compile must be 'cached' or 'off', got {self.compile!r}")
+        if not all(isinstance(f, str) and f.startswith("-") for f in self.compile_flags):
+            raise ConfigError(f"TranscriptionConfig.compile_flags must be compiler flags ('-O1', ...), "
+                              f"got {self.compile_flags!r}")
         if not 0 < self.final_tolerance[3] < math.pi:
             raise ConfigError("TranscriptionConfig.final_tolerance[3] (heading) must be in (0, pi)")
 
