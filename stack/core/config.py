@@ -316,10 +316,16 @@ class MapperConfig:
     pixel_stride: int = 1  # use every n-th depth pixel; at 160 px stride 2 leaves 5.7 cm gaps at 3 m
     margin_m: float = 4.0  # the global map grows by this margin beyond what is seen
     range_max_m: float = 3.0  # points farther from the camera (3-D) are dropped (RTAB-Map Grid/RangeMax)
+    # "every_frame": each camera frame (15 Hz) is integrated, the map published at rate_hz;
+    # "map_rate": only the frame of each map update, as RTAB-Map's grid does (its ~3 Hz updates):
+    # a fifth of the rendering and mapping work in simulation (runtime/simulated.py)
+    integrate: str = "every_frame"
 
     def __post_init__(self) -> None:
         _positive(self, "resolution_m", "rate_hz", "log_odds_hit", "log_odds_max", "pixel_stride",
                   "margin_m", "range_max_m")
+        if self.integrate not in ("every_frame", "map_rate"):
+            raise ConfigError(f"MapperConfig.integrate must be 'every_frame' or 'map_rate', got {self.integrate!r}")
         _interval(self, "obstacle_min_height_m", "obstacle_max_height_m")
         _interval(self, "log_odds_min", "log_odds_max")
         _interval(self, "free_threshold", "occupied_threshold")

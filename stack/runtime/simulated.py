@@ -85,7 +85,11 @@ class SimPlatform:
 
     def sense(self, t: float) -> Sighting | None:
         cfg = self.cfg
-        if t >= self._t_cam - EPS_S:
+        due = t >= self._t_cam - EPS_S
+        if due and cfg.mapper.integrate == "map_rate" and t < self._t_map - EPS_S:
+            self._t_cam += 1.0 / cfg.camera.rate_hz  # a frame between map updates: not rendered, not mapped
+            due = False
+        if due:
             odo = self._odometry(t)
             t0 = time.perf_counter()
             frame = self.camera.render(self.vehicle.pose(), t, self.rng)
