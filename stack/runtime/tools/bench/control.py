@@ -70,9 +70,9 @@ def record_drive(solver: DirectTranscription) -> list[tuple[TranscriptionProblem
     return cycles
 
 
-def _dt_case(solver_name: str, warm: bool) -> Callable[[], Callable[[], object]]:
+def _dt_case(solver_name: str, warm: bool, compile: str = "cached") -> Callable[[], Callable[[], object]]:
     def setup() -> Callable[[], object]:
-        solver = DirectTranscription(TranscriptionConfig(solver=solver_name))
+        solver = DirectTranscription(TranscriptionConfig(solver=solver_name, compile=compile))
         cycles = itertools.cycle(record_drive(solver))
 
         def run() -> object:
@@ -92,6 +92,8 @@ def _tvlqr_setup() -> Callable[[], object]:
 CASES: dict[str, Callable[[], Callable[[], object]]] = {
     "dt_solve": _dt_case(TranscriptionConfig().solver, warm=True),
     "dt_solve_cold": _dt_case(TranscriptionConfig().solver, warm=False),
+    # the same solves in CasADi's virtual machine (TranscriptionConfig.compile = "off")
+    "dt_solve_uncompiled": _dt_case(TranscriptionConfig().solver, warm=True, compile="off"),
     "dt_solve_ipopt": _dt_case("ipopt", warm=True),
     "dt_solve_ipopt_cold": _dt_case("ipopt", warm=False),
     "tvlqr": _tvlqr_setup,
