@@ -523,3 +523,29 @@ def test_the_embedded_3d_view_draws_in_a_renderer_process_of_its_own(browser: An
         iframes = wait_for(frame_targets, 20, "the 3D view as an out-of-process frame")
         assert any(t["url"].split("?")[0] == src.split("?")[0] for t in iframes), iframes
         cdp.detach()
+
+
+def test_history_draws_the_latest_filter_even_when_an_older_answer_comes_last(page: Any, server: Server) -> None:
+    """A loaded server answered the page's first (unfiltered) list after the filtered one, and the
+    table showed every trial under the filter "straight"."""
+    server.wait_done(server.trial(world="straight:3", v_max=2.0, realtime=False, timeout_s=3)["id"])
+    server.wait_done(server.trial(world="l_turn:3", v_max=2.0, realtime=False, timeout_s=3)["id"])
+    held: list[Any] = []
+
+    def slow_first(route: Any) -> None:
+        if "world_contains" not in route.request.url and not held:
+            held.append(route)  # answered below, after the filtered list
+        else:
+            route.continue_()
+
+    page.route(re.compile(r".*/api/trials\?.*"), slow_first)
+    page.goto(f"{server.url}/#/history")
+    wait_for(lambda: page.wait_for_timeout(50) or held, 10, "the first list request held back")  # (lets routes run)
+    page.fill("#f-world", "straight")
+    page.click("#filters button[type=submit]")
+    page.locator("#page-info").filter(has_text=re.compile(r"of [1-9]")).wait_for()
+    held[0].continue_()
+    page.wait_for_timeout(1000)  # the old answer has arrived
+    texts = page.evaluate("[...document.querySelectorAll('#trials-table tbody tr[data-id]')].map((r) => r.innerText)")
+    assert texts and all("straight:" in t for t in texts), texts
+    page.unroute(re.compile(r".*/api/trials\?.*"))

@@ -88,7 +88,9 @@ export async function mount(root, { query: hashQuery }) {
   pageSize.addEventListener("change", () => { saved.limit = +pageSize.value; saved.offset = 0; load(); });
 
   let pending = false; // a listed trial is queued or running: refresh the page now and then
+  let loads = 0; // the latest load's number: an answer to an older one (a slow server) is dropped
   async function load() {
+    const mine = ++loads;
     const q = saved.filters;
     const params = { outcome: q.outcome, state: q.state, prediction: q.prediction, world_contains: q.world,
                      v_max_min: q.v_max_min, v_max_max: q.v_max_max, experiment_id: q.experiment_id,
@@ -98,6 +100,7 @@ export async function mount(root, { query: hashQuery }) {
     let page;
     pending = false;
     try { page = await get(`/trials${query(params)}`); } catch { return; }
+    if (mine !== loads) return; // filters or sorting changed meanwhile: the newer answer draws
     const head = h("tr", {}, COLUMNS.map(([key, label]) => {
       if (!key) return h("th", {}, label);
       const active = saved.sort.replace("-", "") === key;
