@@ -198,7 +198,8 @@ def _jit_lock(on: bool) -> Iterator[None]:
 
 def _jit_options(config: TranscriptionConfig, directory: str) -> dict[str, Any] | None:
     """nlpsol's options that compile the NLP's functions through control/jit_cc.py; None without a
-    C compiler. Compiled, one DT solve took about half the time at -O0 (docs/bench/dt.md)."""
+    C compiler. Compiled, a DT solve takes a third of the time at -O1, the same iterates to the bit
+    (docs/bench/dt.md)."""
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         log.warning("DT: no C compiler (%s) for TranscriptionConfig.compile = 'cached': it runs uncompiled", cc)

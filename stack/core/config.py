@@ -609,7 +609,7 @@ class TranscriptionConfig:
     # ~/.cache/prednav/jit; control/jit_cc.py) so a process compiles only what no process compiled
     # before; without a compiler, "off": CasADi's virtual machine (docs/bench/dt.md)
     compile: str = "cached"
-    compile_flags: tuple[str, ...] = ("-O0",)
+    compile_flags: tuple[str, ...] = ("-O1",)  # -O1: 3x the virtual machine, -O0 2x, -O2 as -O1
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
