@@ -15,4 +15,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e '.[dev,ray]'
+# The DT's NLP is compiled to C once per machine (~10 s, then cached: docs/bench/dt.md); do it now
+# rather than in the first trial. Without a C compiler the DT runs uncompiled.
+.venv/bin/python -c "from stack.control import DirectTranscription as D; print('DT compiled:', D().compiled)"
 echo "prednav installed in $(pwd)/.venv"
