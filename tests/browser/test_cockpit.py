@@ -321,6 +321,7 @@ def test_history_matches_a_part_of_the_world_name_refuses_contradictory_ranges_a
 
 
 def test_a_large_experiment_asks_first_and_aborted_trials_stay_out_of_its_rates(page: Any, server: Server) -> None:
+    page.set_viewport_size({"width": 1440, "height": 900})  # a laptop: the summary was cut off there
     page.goto(f"{server.url}/#/experiments")
     page.select_option("#exp-file", "tiny")
     page.fill("#exp-trials", "150")
@@ -345,6 +346,10 @@ def test_a_large_experiment_asks_first_and_aborted_trials_stay_out_of_its_rates(
              ".reduce((a, td) => a + +td.innerText, 0)")
     wait_for(lambda: page.evaluate(shown) == e["progress"]["not_run"], 5, "the page's not-run counts the server's")
     assert "not run" in page.inner_text(".progress")
+    fits = page.evaluate("""() => { const t = document.getElementById('summary-table'), box = t.parentElement;
+        return t.getBoundingClientRect().right <= document.documentElement.clientWidth + 1
+            && box.scrollWidth <= box.clientWidth + 1; }""")
+    assert fits, "the summary table is cut off at 1440 px"
     server.idle()
 
 

@@ -98,6 +98,9 @@ def test_a_bad_v_max_is_refused_with_the_servers_message(page: Any, server: Serv
     assert re.search(r"POST /api/trials failed \(422\): v_max must be in \(0, 6\] m/s", banner.inner_text())
     assert page.url.endswith("#/run")
     assert server.api.get("/api/trials").json()["total"] == before
+    page.click("#start-btn")  # the same refusal again: one banner, not a stack of them
+    page.wait_for_timeout(500)
+    assert page.locator("#banner .banner-item:not(.info)").filter(has_text="v_max must be in").count() == 1
 
 
 def test_a_wrong_token_is_reported_and_nothing_changes(page: Any, server: Server) -> None:
