@@ -117,7 +117,7 @@ export async function mount(root, { args }) {
     // a new tab gets a view of its own; "on the Live page" loads this tab's view: no other browser's changes
     const here = h("button", { type: "button", id: "replay-here" }, "Replay on the Live page");
     here.addEventListener("click", async () => {
-      await replayHere(id);
+      try { await replayHere(id); } catch { return; } // the banner says why (no log, no view)
       setViewerMode("on");
       location.hash = "#/live";
     });
