@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from stack.core import ConfigError, Gains, Trajectory
@@ -40,25 +41,71 @@ def resample(trajectory: Trajectory, rate_hz: float,
 
 def riccati(A: NDArray[np.float64], B: NDArray[np.float64], Q: NDArray[np.float64],
             R: NDArray[np.float64], Q_f: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(M, 2, 5) gains of the backward recursion over (M, 5, 5) A and (M, 5, 2) B."""
+    """(M, 2, 5) gains of the backward recursion over (M, 5, 5) A and (M, 5, 2) B.
+
+    Compiled (numba, ``_riccati_kernel``): in NumPy the ~100 steps of 5 x 5 products cost ~5 ms a
+    replan, as much as the compiled DT solve (docs/bench.md); the kernel is the same recursion with
+    the products written out."""
     m = len(A)
     K = np.empty((m, B.shape[2], A.shape[1]))
-    P = Q_f
-    for j in range(m - 1, -1, -1):
-        a, b = A[j], B[j]
-        bp = b.T @ P
-        K[j] = -_solve2(R + bp @ b, bp @ a)
-        P = Q + a.T @ P @ (a + b @ K[j])
-        P = 0.5 * (P + P.T)  # keep it symmetric against round-off over long horizons
+    _riccati_kernel(np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(B, dtype=np.float64),
+                    np.ascontiguousarray(Q, dtype=np.float64), np.ascontiguousarray(R, dtype=np.float64),
+                    np.ascontiguousarray(Q_f, dtype=np.float64), K)
     return K
 
 
-def _solve2(S: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-    """S^-1 rhs for a symmetric positive definite 2 x 2 S (R + B'PB), in closed form: the
-    general solver's call overhead dominated the recursion at 2 inputs."""
-    det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-    inv = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
-    return inv @ rhs
+@njit(cache=True, nogil=True)
+def _riccati_kernel(A: NDArray[np.float64], B: NDArray[np.float64], Q: NDArray[np.float64],
+                    R: NDArray[np.float64], Q_f: NDArray[np.float64], K: NDArray[np.float64]) -> None:
+    """The recursion of the module docstring into ``K``, for 2 inputs (S^-1 in closed form)."""
+    m, n, nu = A.shape[0], A.shape[1], B.shape[2]
+    P = Q_f.copy()
+    bp = np.empty((nu, n))
+    rhs = np.empty((nu, n))
+    ak = np.empty((n, n))
+    pak = np.empty((n, n))
+    for j in range(m - 1, -1, -1):
+        a, b = A[j], B[j]
+        for i in range(nu):  # bp = B' P
+            for c in range(n):
+                acc = 0.0
+                for r in range(n):
+                    acc += b[r, i] * P[r, c]
+                bp[i, c] = acc
+        s00, s01, s10, s11 = R[0, 0], R[0, 1], R[1, 0], R[1, 1]  # S = R + B' P B
+        for r in range(n):
+            s00 += bp[0, r] * b[r, 0]
+            s01 += bp[0, r] * b[r, 1]
+            s10 += bp[1, r] * b[r, 0]
+            s11 += bp[1, r] * b[r, 1]
+        for i in range(nu):  # rhs = B' P A
+            for c in range(n):
+                acc = 0.0
+                for r in range(n):
+                    acc += bp[i, r] * a[r, c]
+                rhs[i, c] = acc
+        det = s00 * s11 - s01 * s10
+        for c in range(n):  # K = -S^-1 rhs
+            K[j, 0, c] = -(s11 * rhs[0, c] - s01 * rhs[1, c]) / det
+            K[j, 1, c] = -(-s10 * rhs[0, c] + s00 * rhs[1, c]) / det
+        for r in range(n):  # ak = A + B K
+            for c in range(n):
+                ak[r, c] = a[r, c] + b[r, 0] * K[j, 0, c] + b[r, 1] * K[j, 1, c]
+        for r in range(n):  # pak = P ak
+            for c in range(n):
+                acc = 0.0
+                for q in range(n):
+                    acc += P[r, q] * ak[q, c]
+                pak[r, c] = acc
+        for r in range(n):  # P = Q + A' pak, kept symmetric against round-off over long horizons
+            for c in range(n):
+                acc = Q[r, c]
+                for q in range(n):
+                    acc += a[q, r] * pak[q, c]
+                ak[r, c] = acc
+        for r in range(n):
+            for c in range(n):
+                P[r, c] = 0.5 * (ak[r, c] + ak[c, r])
 
 
 def tvlqr(trajectory: Trajectory, config: TVLQRConfig | None = None,

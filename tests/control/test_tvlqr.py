@@ -62,3 +62,29 @@ def test_resampling_runs_at_the_tracking_rate_through_the_knots():
     gains = tvlqr(traj, CFG, VEH)
     assert gains.K.shape == (91, 2, 5)
     np.testing.assert_array_equal(gains.times, times)
+
+
+def _riccati_numpy(A, B, Q, R, Q_f):  # type: ignore[no-untyped-def]
+    """The recursion as NumPy products, the reference the compiled kernel is checked against."""
+    K = np.empty((len(A), B.shape[2], A.shape[1]))
+    P = Q_f
+    for j in range(len(A) - 1, -1, -1):
+        a, b = A[j], B[j]
+        bp = b.T @ P
+        K[j] = -np.linalg.solve(R + bp @ b, bp @ a)
+        P = Q + a.T @ P @ (a + b @ K[j])
+        P = 0.5 * (P + P.T)
+    return K
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_compiled_recursion_gives_the_numpy_recursion_s_gains(seed: int) -> None:
+    from stack.control import riccati
+
+    rng = np.random.default_rng(seed)
+    cfg, veh = TVLQRConfig(), VehicleConfig()
+    x = np.column_stack([rng.uniform(-5, 5, 100), rng.uniform(-5, 5, 100), rng.uniform(0.5, 4.0, 100),
+                         rng.uniform(-np.pi, np.pi, 100), rng.uniform(-0.3, 0.3, 100)])
+    A, B = bicycle.discretize_many(x, 1.0 / cfg.rate_hz, veh.wheelbase_m)
+    args = (A, B, np.diag(cfg.Q), np.diag(cfg.R), np.diag(cfg.Q_f))
+    np.testing.assert_allclose(riccati(*args), _riccati_numpy(*args), rtol=1e-9, atol=1e-12)
