@@ -47,8 +47,9 @@ TRAIL_MAX = 5000  # live trail vertices kept
 FOLLOW_BACK_M, FOLLOW_UP_M = 3.0, 4.0  # follow camera: behind and above the car [m]
 FRAME_WHOLE_MAX_M = 25.0  # a map up to this size is framed whole; a larger one around the car's start
 START_BACK_M, START_UP_M = 6.0, 9.0  # that start camera: behind and above the start pose [m]
-VIEW_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-VIEW_PATH = re.compile(r"^/view/([A-Za-z0-9_-]{1,64})/?$")
+VIEW_KEY_CHARS = r"[A-Za-z0-9_-]{1,64}"  # a view's key (also the REST routes' pattern)
+VIEW_KEY = re.compile(rf"^{VIEW_KEY_CHARS}$")
+VIEW_PATH = re.compile(rf"^/view/({VIEW_KEY_CHARS})/?$")
 VIEWS_KEPT = 256  # view keys remembered (what each shows); the oldest is forgotten first
 LOGS_KEPT = 4  # parsed replay logs kept (several views replaying one trial parse it once)
 
@@ -77,6 +78,14 @@ class ClientView:
         self.player: ReplayPlayer | None = None
         self.armed = False  # may set the goal by clicking (token typed into this browser's field)
         self.gui: dict[str, Any] = {}
+
+
+def _behind(client: Any, x: float, y: float, yaw: float, back_m: float, up_m: float, ahead_m: float = 0.0) -> None:
+    """A browser's camera ``back_m`` behind and ``up_m`` above a pose, looking ``ahead_m`` past it
+    (position first: setting it shifts look_at along, viser's CameraHandle; call inside atomic())."""
+    c, sn = math.cos(yaw), math.sin(yaw)
+    client.camera.position = (x - back_m * c, y - back_m * sn, up_m)
+    client.camera.look_at = (x + ahead_m * c, y + ahead_m * sn, 0.0)
 
 
 class ViserView:
@@ -244,8 +253,9 @@ class ViserView:
         if dirty:
             self._draw_live(dirty)
         if "status" in dirty or "all" in dirty:
+            text = self._status_text()
             for cv in self._live_views():
-                self._status_gui(cv)
+                cv.gui["status_md"].content = text
 
     def _live_views(self) -> list[ClientView]:
         return [cv for cv in list(self.views.values()) if cv.player is None]
@@ -311,17 +321,17 @@ class ViserView:
     def _prune(self) -> None:
         """Views of browsers gone: viser runs connect and disconnect callbacks on a thread pool, so a
         disconnect can be handled before the connect that it follows."""
-        gone = set(self.views) - set(self.server.get_clients())
-        for cid in gone:
-            cv = self.views.pop(cid)
-            if cv.player is not None:
-                cv.prefs.replay_t_s = cv.player.t_s
+        for cid in set(self.views) - set(self.server.get_clients()):
+            self._drop(cid)
 
     def _client_disconnected(self, client: Any) -> None:
         with self._lock:
-            cv = self.views.pop(client.client_id, None)
-            if cv is not None and cv.player is not None:
-                cv.prefs.replay_t_s = cv.player.t_s  # a reload comes back to the same moment
+            self._drop(client.client_id)
+
+    def _drop(self, client_id: int) -> None:
+        cv = self.views.pop(client_id, None)
+        if cv is not None and cv.player is not None:
+            cv.prefs.replay_t_s = cv.player.t_s  # a reload comes back to the same moment
 
     def _build_gui(self, cv: ClientView) -> None:
         gui, p = cv.client.gui, cv.prefs
@@ -332,7 +342,7 @@ class ViserView:
                 cb = gui.add_checkbox(label, p.layers[name])
                 cb.on_update(lambda ev, name=name: self._layer_toggled(cv, name, bool(ev.target.value)))
         with gui.add_folder("Camera"):
-            cv.gui["follow"] = follow = gui.add_checkbox("follow the car", p.follow)
+            follow = gui.add_checkbox("follow the car", p.follow)
         follow.on_update(lambda ev: setattr(cv.prefs, "follow", bool(ev.target.value)))
         with gui.add_folder("Replay"):
             rid = gui.add_number("trial id", p.replay_id or 1, min=1, step=1)
@@ -394,9 +404,7 @@ class ViserView:
         with client.atomic():  # position first: setting it shifts look_at along (viser's CameraHandle)
             if extent > FRAME_WHOLE_MAX_M and start is not None and len(start) >= 3:
                 x, y, yaw = (float(v) for v in start[:3])
-                client.camera.position = (x - START_BACK_M * math.cos(yaw), y - START_BACK_M * math.sin(yaw),
-                                          START_UP_M)
-                client.camera.look_at = (x + 2.0 * math.cos(yaw), y + 2.0 * math.sin(yaw), 0.0)
+                _behind(client, x, y, yaw, START_BACK_M, START_UP_M, ahead_m=2.0)
             else:
                 client.camera.position = (c[0], c[1] - 0.35 * extent, 1.05 * extent)
                 client.camera.look_at = (c[0], c[1], 0.0)
@@ -408,19 +416,20 @@ class ViserView:
         return live.get("truth_grid")
 
     def _status_gui(self, cv: ClientView) -> None:
-        md = cv.gui.get("status_md")
-        if cv.player is not None or md is None:
-            return
+        if cv.player is None:
+            cv.gui["status_md"].content = self._status_text()
+
+    def _status_text(self) -> str:
+        """The Status field of a view on the live trial."""
         live, s = self._live, self._live["status"]
         if live["trial_id"] is None:
-            md.content = "**LIVE** — no trial yet"
-            return
+            return "**LIVE** — no trial yet"
         rates = s.get("rates") or {}
 
         def f(v: Any, nd: int = 2) -> str:
             return "–" if v is None else f"{v:.{nd}f}"
 
-        md.content = (
+        return (
             f"**LIVE** trial {live['trial_id']}" + (f" — **{live['outcome']}**" if live["outcome"] else "") + "\n\n"
             f"t {f(s.get('t_s'))} s · speed {f(s.get('speed_mps'))} m/s · **v_max {f(s.get('v_max'))} m/s**\n\n"
             f"to goal {f(s.get('distance_to_goal_m'))} m · replan {f(rates.get('replan_hz'), 1)} Hz · "
@@ -437,11 +446,8 @@ class ViserView:
                 car = self._live["car"]
             if car is None:
                 continue
-            x, y, yaw = car["x"], car["y"], car["yaw"]
-            with cv.client.atomic():  # position first: setting it shifts look_at along
-                cv.client.camera.position = (x - FOLLOW_BACK_M * math.cos(yaw), y - FOLLOW_BACK_M * math.sin(yaw),
-                                             FOLLOW_UP_M)
-                cv.client.camera.look_at = (x, y, 0.0)
+            with cv.client.atomic():
+                _behind(cv.client, car["x"], car["y"], car["yaw"], FOLLOW_BACK_M, FOLLOW_UP_M)
 
     # ------------------------------------------------------------------ goal by click
 

@@ -17,6 +17,8 @@ from fastapi import APIRouter, HTTPException, Path, Query, Request, status
 from fastapi.responses import RedirectResponse, Response
 from pydantic import BaseModel, Field
 
+from server.viser_view import VIEW_KEY
+
 router = APIRouter(tags=["viewer"])
 
 NO_VIEW: dict[int | str, dict[str, Any]] = {409: {"description": "the server runs without the 3D view"}}
@@ -35,7 +37,7 @@ class ViewerPublic(BaseModel):
     view_clients: int = Field(0, description="browsers showing the named view")
 
 
-ViewKey = Annotated[str | None, Query(pattern=r"^[A-Za-z0-9_-]{1,64}$",
+ViewKey = Annotated[str | None, Query(pattern=VIEW_KEY.pattern,
                                       description="a view's key (1-64 letters, digits, '-' or '_'): each "
                                       "browser's view is private, the console names its own")]
 
@@ -81,7 +83,7 @@ def replay_trial(trial_id: Annotated[int, Path(ge=1, le=2**53, description="the 
 
 @router.post("/viewer/views/{key}/live", responses=NO_VIEW, response_model=ViewerPublic,
              operation_id="viewLive", summary="Take a view back to the live trial")
-def view_live(key: Annotated[str, Path(pattern=r"^[A-Za-z0-9_-]{1,64}$", description="the view's key")],
+def view_live(key: Annotated[str, Path(pattern=VIEW_KEY.pattern, description="the view's key")],
               request: Request) -> ViewerPublic:
     """View ``key`` leaves its replay and follows the running trial again (its browsers only)."""
     viewer = _view(request)

@@ -46,6 +46,8 @@ def riccati(A: NDArray[np.float64], B: NDArray[np.float64], Q: NDArray[np.float6
     Compiled (numba, ``_riccati_kernel``): in NumPy the ~100 steps of 5 x 5 products cost ~5 ms a
     replan, as much as the compiled DT solve (docs/bench.md); the kernel is the same recursion with
     the products written out."""
+    if B.shape[2] != 2:
+        raise ConfigError(f"riccati: the kernel is written for 2 inputs, got {B.shape[2]}")
     m = len(A)
     K = np.empty((m, B.shape[2], A.shape[1]))
     _riccati_kernel(np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(B, dtype=np.float64),

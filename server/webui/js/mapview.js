@@ -33,8 +33,7 @@ export class MapView {
     const at = (ev) => { const r = canvas.getBoundingClientRect(); return this.toWorld(ev.clientX - r.left, ev.clientY - r.top); };
     canvas.addEventListener("click", (ev) => {
       if (!this.onClick || !this.geom || (drag && (drag.moved || drag.pose))) return;
-      const r = canvas.getBoundingClientRect();
-      this.onClick(this.toWorld(ev.clientX - r.left, ev.clientY - r.top));
+      this.onClick(at(ev));
     });
     canvas.addEventListener("wheel", (ev) => {
       if (!this.geom) return;
