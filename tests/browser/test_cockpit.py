@@ -425,6 +425,8 @@ def test_a_replay_in_one_browser_leaves_every_other_browsers_3d_view_live(browse
     server.idle()
     done = server.trial(world="straight:3", v_max=1.0, timeout_s=2.0)["id"]
     server.wait_done(done)
+    # the live trial first: two pages drawing WebGL on the CPU starve a trial that starts after them
+    live_id = _moving(server)["id"]
     ctxs = [_context(browser, TOKEN, viewport={"width": 1440, "height": 900}) for _ in range(2)]
     try:
         pages = []
@@ -442,7 +444,6 @@ def test_a_replay_in_one_browser_leaves_every_other_browsers_3d_view_live(browse
             return dict(server.api.get("/api/viewer", params={"view": k}).json())
 
         wait_for(lambda: all(view(k)["view_clients"] == 1 for k in keys), 60, "each page's own 3D view connected")
-        live_id = _moving(server)["id"]
         a.goto(f"{server.url}/#/trials/{done}")
         a.locator("#replay-here").click()
         a.locator(f"#viewer-badge[data-mode=replay]:has-text('REPLAY #{done}')").wait_for()
