@@ -295,6 +295,7 @@ def test_history_matches_a_part_of_the_world_name_refuses_contradictory_ranges_a
     page.goto(f"{server.url}/#/history")
     page.fill("#f-world", "straight")  # "straight:3" is the label
     page.click("#filters button[type=submit]")
+    page.locator("#trials-table[data-query*='world_contains=straight']").wait_for()  # the filtered answer drew
     page.locator("#page-info").filter(has_text=re.compile(r"of [1-9]")).wait_for()
     texts = page.evaluate("[...document.querySelectorAll('#trials-table tbody tr[data-id]')].map((r) => r.innerText)")
     assert len(texts) >= 2 and all("straight:" in t for t in texts), texts  # read at once: the list refreshes

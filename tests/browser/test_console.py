@@ -45,7 +45,7 @@ def test_start_a_trial_from_the_page_watch_it_end_and_find_it_in_history(browser
         assert t["outcome"] in row.inner_text()
         page.select_option("#f-outcome", t["outcome"])
         page.click("#filters button[type=submit]")
-        page.locator("#page-info").filter(has_text=re.compile(r"of \d+")).wait_for()
+        page.locator(f"#trials-table[data-query*='outcome={t['outcome']}']").wait_for()  # the filtered answer drew
         assert page.locator(f"#trials-table tr[data-id='{trial_id}']").count() == 1
         row = page.locator(f"#trials-table tr[data-id='{trial_id}']")
         row.click()

@@ -117,6 +117,7 @@ export async function mount(root, { query: hashQuery }) {
       h("td", { class: "reason", title: t.reason ? describeReason(t.reason) : "" }, t.reason || ""),
       h("td", { class: "num" }, num(t.metrics?.time_to_goal_s, 2)), h("td", { class: "num" }, num(t.metrics?.max_speed_mps, 2)),
       h("td", {}, t.state)));
+    table.dataset.query = query(params); // which question the rows answer (a test, or a look in devtools, reads it)
     table.replaceChildren(h("thead", {}, head),
       h("tbody", {}, rows.length ? rows : h("tr", {}, h("td", { colspan: COLUMNS.length, class: "hint" }, "no trials match"))));
     pending = page.items.some((t) => t.state !== "done");
