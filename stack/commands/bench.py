@@ -34,6 +34,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="only the real-time factors and DT failure rates of whole trials (no prediction "
                    "and zero-shot at 3 and 4 m/s, median of 3 each); a full run includes them")
+    p.add_argument("--throughput", action="store_true",
+                   help="only the batch throughput: a Table-I-shaped batch (4 cells x --throughput-trials, "
+                   "budget latency) on --workers processes, as trials per minute and the projected time "
+                   "of 400 trials; a full run includes it")
+    p.add_argument("--throughput-trials", type=int, default=10, metavar="N",
+                   help="trials per cell of the throughput batch (default 10: 40 trials)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes of the throughput batch (default 2)")
     p.add_argument("--profile", type=Path, metavar="DIR",
                    help="instead: cProfile one whole trial per configuration and write DIR/profile.json "
                    "and DIR/profile.md (time per stage)")
@@ -46,6 +53,7 @@ def _run(args: argparse.Namespace) -> int:
     from stack.core import ConfigError
     from stack.runtime.tools.bench import all_cases, run_bench
     from stack.runtime.tools.bench.realtime import realtime_factors
+    from stack.runtime.tools.bench.throughput import CELLS, batch_throughput
 
     if isinstance(args.json, str):
         log.warning("bench --json FILE is deprecated: use --json --out FILE (writing %s)", args.json)
@@ -62,8 +70,20 @@ def _run(args: argparse.Namespace) -> int:
         write_profile(args.profile, doc)
         _emit(json.dumps(doc, indent=2), args.out)
         return 0
+    if args.throughput_trials < 1 or args.workers < 1:
+        raise ConfigError(f"--throughput-trials and --workers must be >= 1, got {args.throughput_trials} "
+                          f"and {args.workers}")
+
+    def throughput() -> dict[str, float]:
+        n = len(CELLS) * args.throughput_trials
+        with tqdm(total=n, desc="throughput batch", unit="trial", file=sys.stderr, disable=None) as tb:
+            return batch_throughput(args.throughput_trials, args.workers, progress=lambda row: tb.update(1))
+
     if args.realtime:
         _emit(json.dumps({"stages": {}, "realtime_factor": realtime_factors()}, indent=2), args.out)
+        return 0
+    if args.throughput:
+        _emit(json.dumps({"stages": {}, "batch_throughput": throughput()}, indent=2), args.out)
         return 0
     if args.list:
         names = sorted(all_cases())
@@ -82,6 +102,7 @@ def _run(args: argparse.Namespace) -> int:
     result = {
         "stages": {k: dataclasses.asdict(v) for k, v in stages.items()},
         "realtime_factor": realtime_factors() if args.stages is None else {},
+        "batch_throughput": throughput() if args.stages is None else {},
     }
     _emit(json.dumps(result, indent=2), args.out)
     return 0

@@ -320,10 +320,16 @@ class MapperConfig:
     # "map_rate": only the frame of each map update, as RTAB-Map's grid does (its ~3 Hz updates):
     # a fifth of the rendering and mapping work in simulation (runtime/simulated.py)
     integrate: str = "every_frame"
+    # RTAB-Map's noise filter (Grid/NoiseFilteringRadius, Grid/NoiseFilteringMinNeighbors) in 2-D:
+    # a frame's obstacle point is a hit only when at least this many of the frame's obstacle points
+    # fall in its cell and the 8 around it (a wall or a leg gives dozens, one per image row in the
+    # height band; a mixed "ghost" pixel at a depth edge a few, strewn along its ray). 0: off.
+    noise_min_points: int = 0
 
     def __post_init__(self) -> None:
         _positive(self, "resolution_m", "rate_hz", "log_odds_hit", "log_odds_max", "pixel_stride",
                   "margin_m", "range_max_m")
+        _nonnegative(self, "noise_min_points")
         if self.integrate not in ("every_frame", "map_rate"):
             raise ConfigError(f"MapperConfig.integrate must be 'every_frame' or 'map_rate', got {self.integrate!r}")
         _interval(self, "obstacle_min_height_m", "obstacle_max_height_m")
@@ -521,12 +527,17 @@ class RRTConfig:
     # failed RRT.
     guide_seeds: bool = True
     guide_clearance_weight: float = 3.0  # the route's cost per metre grows by up to this near walls
+    # Deviation (planning/goal.py, README): a goal closer than obstacle_radius_m to a mapped
+    # obstacle (a speckle, a wall drawn a few cm off by odometry drift) is planned to as the nearest
+    # point within this distance [m] that keeps the radius; the trial still ends at its own goal
+    # (LoopConfig.goal_tolerance_m, checked against it in StackConfig). 0: the paper's (no plan).
+    goal_shift_m: float = 0.25
 
     def __post_init__(self) -> None:
         _positive(self, "max_time_s", "max_iterations", "obstacle_radius_m", "range_m",
                   "goal_tolerance_m")
         _nonnegative(self, "bounds_margin_m", "lead_in_min_m", "lead_in_time_s", "guide_cell_m",
-                     "guide_clearance_weight")
+                     "guide_clearance_weight", "goal_shift_m")
         if not 0 <= self.goal_bias <= 1:
             raise ConfigError(f"RRTConfig.goal_bias must be in [0, 1], got {self.goal_bias}")
 
@@ -918,6 +929,11 @@ class StackConfig:
             raise ConfigError(f"governor.decel_mps2 ({self.governor.decel_mps2}) exceeds the DT's braking bound "
                               f"(-vehicle.accel_min = {-self.vehicle.accel_min}): the DT could not follow the capped "
                               "speed profile")
+        reach = self.rrt.goal_shift_m + self.rrt.goal_tolerance_m
+        if reach > self.loop.goal_tolerance_m + 1e-9:
+            raise ConfigError(f"rrt.goal_shift_m + rrt.goal_tolerance_m ({reach:g}) exceeds "
+                              f"loop.goal_tolerance_m ({self.loop.goal_tolerance_m:g}): a plan to the "
+                              "shifted goal could end short of the goal")
         rec = self.recovery
         if rec.enabled and rec.speed_mps > self.vehicle.v_reverse_max:
             raise ConfigError(f"recovery.speed_mps ({rec.speed_mps}) exceeds vehicle.v_reverse_max "

@@ -70,6 +70,15 @@ def update_log_odds(log_odds: NDArray[np.float32], hits: tuple[NDArray[np.intp],
     np.clip(log_odds, config.log_odds_min, config.log_odds_max, out=log_odds)
 
 
+def _neighbourhood_counts(flat: NDArray[np.intp], shape: tuple[int, ...]) -> NDArray[np.intp]:
+    """(H*W,) number of the points (flat cell indices) in each cell's 3x3 neighbourhood."""
+    h, w = shape
+    counts = np.bincount(flat, minlength=h * w).reshape(h, w)
+    padded = np.pad(counts, 1)
+    near = sum(padded[1 + dr:1 + dr + h, 1 + dc:1 + dc + w] for dr in (-1, 0, 1) for dc in (-1, 0, 1))
+    return np.asarray(near).ravel()
+
+
 def log_odds_to_codes(log_odds: NDArray[np.float32], config: MapperConfig) -> NDArray[np.int8]:
     """ROS codes of a log-odds array: occupied above, free below the thresholds, else unknown."""
     codes = np.full(log_odds.shape, UNKNOWN, dtype=np.int8)
@@ -149,6 +158,8 @@ class OccupancyMapper:
         cells = np.floor(g).astype(np.intp)
         flat = cells[:, 1] * win.shape[1] + cells[:, 0]
         hit_flat = flat[obstacle]  # duplicates are fine: update_log_odds updates each cell once
+        if cfg.noise_min_points > 1 and hit_flat.size:
+            hit_flat = hit_flat[_neighbourhood_counts(hit_flat, win.shape)[hit_flat] >= cfg.noise_min_points]
         floor_flat = flat[~obstacle]
         order = np.lexsort((horiz, column))  # by column, then distance: the last of a column is farthest
         last = np.r_[column[order][1:] != column[order][:-1], True]

@@ -31,6 +31,7 @@ from stack.core import DistanceField, OccupancyGrid, Path, Pose2D
 from stack.core.config import ClearanceConfig, GovernorConfig, RRTConfig, SmoothingConfig, StackConfig
 from stack.planning.clearance import ClearanceChecker, build_clearance, crop_grid
 from stack.planning.g2cbs import SmoothedPath, smooth
+from stack.planning.goal import admissible_goal
 from stack.planning.governor import govern
 from stack.planning.guide import guide_path
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
@@ -140,6 +141,7 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     grid = crop_grid(problem.grid, np.minimum(start, goal) - margin, np.maximum(start, goal) + margin)
     dist = build_clearance(grid, config.clearance)
     checker = ClearanceChecker(dist, config.rrt.obstacle_radius_m, config.clearance.unknown_is_free)
+    goal = admissible_goal(checker, goal, config.rrt.goal_shift_m)  # a speckle by the goal (goal.py)
     t_clear = time.perf_counter() - t0
 
     corners = grid.origin.transform(np.array([[0.0, 0.0], [grid.extent_m[0], 0.0],

@@ -410,16 +410,17 @@ class AutonomyLoop(Generic[R]):
     # ------------------------------------------------------------------ failure reasons
 
     def _planner_failure_reason(self) -> FailureReason:
-        """The last manoeuvre spent, else what the latest cycle failed at (RRT or the DT)."""
+        """A blocked goal (no manoeuvre could help), else the last manoeuvre spent, else what the
+        latest cycle failed at (RRT or the DT)."""
+        last = self._last_plan
+        if last is not None and last.plan.status is PlanStatus.GOAL_INVALID:
+            return FailureReason.GOAL_BLOCKED
         if self.cfg.recovery.enabled and self.cycle.recoveries >= self.cfg.recovery.max_attempts:
             return FailureReason.RECOVERY_EXHAUSTED
-        last = self._last_plan
         if last is None or last.plan.status is PlanStatus.FAILED:
             return FailureReason.NO_PATH
         if last.plan.status is PlanStatus.START_INVALID:
             return FailureReason.START_BLOCKED
-        if last.plan.status is PlanStatus.GOAL_INVALID:
-            return FailureReason.GOAL_BLOCKED
         return FailureReason.DT_INFEASIBLE
 
     def _timeout_reason(self, t: float) -> FailureReason:

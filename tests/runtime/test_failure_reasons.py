@@ -4,12 +4,14 @@ and the collision split (known wall / unknown wall) on the map the car planned o
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from stack.core import FREE, OCCUPIED, UNKNOWN, OccupancyGrid, Pose2D
 from stack.core.config import StackConfig
+from stack.planning.planner import PlanStatus
 from stack.runtime.batch.experiment import summarise
 from stack.runtime.control_cycle import ControlCycle
 from stack.runtime.loop import Controls
@@ -112,4 +114,15 @@ def test_planner_failure_after_the_last_manoeuvre() -> None:
     loop, _ = _loop_at(world.grid)
     assert loop._planner_failure_reason() is FailureReason.NO_PATH  # no cycle yet
     loop.cycle.recoveries = StackConfig().recovery.max_attempts
+    assert loop._planner_failure_reason() is FailureReason.RECOVERY_EXHAUSTED
+
+
+def test_a_blocked_goal_is_named_even_after_the_last_manoeuvre() -> None:
+    # Manoeuvres cannot unblock a goal: a trial that spent them on one is goal_blocked.
+    world = generate("straight", 3)
+    loop, _ = _loop_at(world.grid)
+    loop.cycle.recoveries = StackConfig().recovery.max_attempts
+    loop._last_plan = SimpleNamespace(plan=SimpleNamespace(status=PlanStatus.GOAL_INVALID))  # type: ignore[assignment]
+    assert loop._planner_failure_reason() is FailureReason.GOAL_BLOCKED
+    loop._last_plan = SimpleNamespace(plan=SimpleNamespace(status=PlanStatus.FAILED))  # type: ignore[assignment]
     assert loop._planner_failure_reason() is FailureReason.RECOVERY_EXHAUSTED
