@@ -308,12 +308,16 @@ class DirectTranscription:
             if k < n - 1:
                 add(X[k + 1] - step(X[k], U[k]), 0.0, 0.0)  # gap-closing first (Fatrop's layout)
                 cost = cost + ca.mtimes([U[k].T, Rc, U[k]])
+            per_speed = cfg.clearance_per_speed_s  # 0: the paper's fixed radius (no speed term at all)
             if k == 0:
                 add(X[0][:5] - p_x0, 0.0, 0.0)
             else:
-                add(clearance(at_centre(X[k])), r_obs, ca.inf, knot=k)
+                d_k = clearance(at_centre(X[k]))
+                add(d_k - per_speed * X[k][2] if per_speed else d_k, r_obs, ca.inf, knot=k)
             if cfg.check_midpoints and 0 < k < n - 1:
-                add(clearance(half(X[k], U[k])), r_obs, ca.inf, knot=k + 0.5)
+                d_h = clearance(half(X[k], U[k]))
+                v_h = X[k][2] + 0.5 * X[k][5] * U[k][0]
+                add(d_h - per_speed * v_h if per_speed else d_h, r_obs, ca.inf, knot=k + 0.5)
             if k == n - 1:
                 add(ca.cos(X[k][3] - p_th), math.cos(cfg.final_tolerance[3]), ca.inf)
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])
@@ -407,7 +411,7 @@ class DirectTranscription:
         # Capped just above the obstacle radius: in free space the constraint is then flat. Uncapped,
         # the distance field's ridge along a corridor's centreline (d = w/2 - |x|, a kink exactly
         # where the path runs) enters the barrier's gradient and stalls both solvers.
-        cap = cfg.obstacle_radius_m + cfg.field_cap_margin_m
+        cap = cfg.obstacle_radius_m + cfg.field_cap_margin_m + cfg.clearance_per_speed_s * problem.v_max
         params = np.concatenate([x_start, [x_goal[3]], window.origin_xy, [1.0 / window.spacing_m],
                                  np.minimum(signed_values(window), cap)])
         # Bilinear interpolation on the window's spacing h overestimates a convex distance by up
@@ -424,9 +428,9 @@ class DirectTranscription:
             centre = veh.centre_offset_m
             d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
                                                    x_start[1] + centre * math.sin(x_start[3])]]))[0])
-            if d0 < bound:
+            if d0 < bound + cfg.clearance_per_speed_s * veh.v_min:
                 early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
-                lbg[early] = max(d0 - 0.01, 0.0)
+                lbg[early] = max(d0 - 0.01 - cfg.clearance_per_speed_s * veh.v_min, 0.0)
         if not np.all(np.isfinite(params)):
             # Fatrop loops on NaN parameters instead of failing; never hand it any.
             log.warning("DT skipped: the clearance window holds non-finite values")

@@ -623,6 +623,12 @@ class TranscriptionConfig:
     compile_flags: tuple[str, ...] = ("-O1",)  # -O1: 3x the virtual machine, -O0 2x, -O2 as -O1
 
     field_cap_margin_m: float = 0.1  # the clearance window is capped at obstacle_radius_m + this
+    # Deviation, an option (off: the paper's fixed radius): the clearance required at a knot grows
+    # by this much per m/s of its speed, d >= obstacle_radius_m + c v, and the path's v(s) is capped
+    # to match (planning/planner.py). Why: the tracker's largest error along a drive grows with
+    # speed (real buildings, known map: p50 0.06 m at 3 m/s, 0.12 m at 4 m/s) while the footprint's
+    # corners keep only ~0.04 m inside the 0.35 m radius, so fast drives scrape. [s]
+    clearance_per_speed_s: float = 0.0
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
     # hold_on_failure: a failed cycle keeps following the last feasible trajectory (at most
@@ -636,7 +642,8 @@ class TranscriptionConfig:
     hold_reserve_s: float = 0.5
 
     def __post_init__(self) -> None:
-        _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s")
+        _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s",
+                     "clearance_per_speed_s")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
                   "max_iterations", "window_margin_m")
         _interval(self, "dt_min_s", "dt_max_s")

@@ -37,7 +37,7 @@ from stack.planning.guide import guide_path
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
 from stack.planning.prune import prune
 from stack.planning.rrt import RRTResult, RRTStatus, admit_start, solve_rrt, warm_chain
-from stack.planning.velocity import parameterise
+from stack.planning.velocity import clearance_capped, parameterise
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +48,10 @@ class PlannerConfig:
     rrt: RRTConfig = field(default_factory=RRTConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     horizon_s: float = 2.0  # H of the direct transcription [s] (TranscriptionConfig.horizon_s)
+    # The DT's speed-dependent clearance (TranscriptionConfig.clearance_per_speed_s, obstacle_radius_m):
+    # with per_speed > 0, v(s) is capped so that the DT can keep it (velocity.clearance_capped)
+    dt_radius_m: float = 0.35
+    clearance_per_speed_s: float = 0.0
     governor: GovernorConfig = field(default_factory=GovernorConfig)
     # Budget latency (LoopConfig.latency = "budget") assumes every stage fits its budget, so RRT
     # stops on RRTConfig.max_iterations alone: the run no longer depends on this machine's speed
@@ -60,8 +64,9 @@ class PlannerConfig:
 
     @classmethod
     def from_stack(cls, config: StackConfig) -> PlannerConfig:
-        return cls(config.clearance, config.rrt, config.smoothing, config.transcription.horizon_s,
-                   config.governor, iteration_capped=config.loop.latency == "budget")
+        dt = config.transcription
+        return cls(config.clearance, config.rrt, config.smoothing, dt.horizon_s, dt.obstacle_radius_m,
+                   dt.clearance_per_speed_s, config.governor, iteration_capped=config.loop.latency == "budget")
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,6 +196,9 @@ def plan(problem: PlanningProblem, config: PlannerConfig, rng: np.random.Generat
     t3 = time.perf_counter()
     v_max = max(problem.v_max, config.smoothing.v_min * (1.0 + 1e-6))
     path = parameterise(smoothed.xy, smoothed.s, smoothed.kappa, v_max, config.smoothing.v_min)
+    if config.clearance_per_speed_s > 0:
+        path = clearance_capped(path, checker.clearance_many(path.xy), config.dt_radius_m,
+                                config.clearance_per_speed_s, config.smoothing.v_min)
     free_m = v_cap = None
     if config.governor.mode == "stop_in_free":
         governed = govern(path, problem.grid, closest_s(path, start), v_max, config.smoothing.v_min, config.governor)

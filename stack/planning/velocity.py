@@ -53,3 +53,14 @@ def parameterise(xy: NDArray[np.float64], s: NDArray[np.float64], kappa: NDArray
     v = speed_profile(kappa, v_max, v_min)
     return Path(np.asarray(xy, dtype=np.float64), np.asarray(s, dtype=np.float64),
                 np.asarray(kappa, dtype=np.float64), v, time_along(s, v))
+
+
+def clearance_capped(path: Path, clearance_m: NDArray[np.float64], radius_m: float, per_speed_s: float,
+                     v_min: float) -> Path:
+    """``path`` with v(s) <= (d(s) - radius_m) / per_speed_s, never below v_min, where
+    ``clearance_m`` (N,) is d at the path's samples: the profile the DT's speed-dependent
+    clearance (TranscriptionConfig.clearance_per_speed_s) can follow, so the goal speed it is
+    handed at the horizon point does not by itself make the problem infeasible."""
+    cap = np.maximum((np.asarray(clearance_m, dtype=np.float64) - radius_m) / per_speed_s, v_min)
+    v = np.minimum(path.v, cap)
+    return Path(path.xy, path.s, path.kappa, v, time_along(path.s, v))

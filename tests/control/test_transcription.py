@@ -213,3 +213,19 @@ def test_a_goal_speed_out_of_reach_is_clamped_to_what_the_car_can_reach(dt_solve
     assert res.ok
     reach = math.sqrt(0.5**2 + 2 * VEH.accel_max * 1.2)
     assert reach - 2 * CFG.final_tolerance[2] - TOL <= res.trajectory.states[-1, 2] <= reach + TOL
+
+
+def test_a_speed_dependent_clearance_holds_at_every_knot_and_passes_an_obstacle_wider_or_slower():
+    field = disc_field((2.5, 0.6))  # beside the line: the paper's radius lets the car pass it at speed
+    start, goal = ahead(0.0, v=3.0)
+    per_speed = 0.05
+    paper = DirectTranscription(CFG).solve(TranscriptionProblem(start, goal, field, v_max=3.0))
+    speedy = DirectTranscription(TranscriptionConfig(clearance_per_speed_s=per_speed)).solve(
+        TranscriptionProblem(start, goal, field, v_max=3.0))
+    assert paper.ok and speedy.ok
+    s = speedy.trajectory.states
+    d = field.at(centre_xy(s[1:]))
+    assert np.all(d - per_speed * s[1:, 2] >= CFG.obstacle_radius_m - 1e-3)
+    p = paper.trajectory.states
+    margin = field.at(centre_xy(p[1:])) - per_speed * p[1:, 2] - CFG.obstacle_radius_m
+    assert margin.min() < 0  # the paper's answer would break the speed-dependent bound

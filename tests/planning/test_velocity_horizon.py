@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from stack.planning.horizon import horizon_point
-from stack.planning.velocity import arc_length, curvature, parameterise, speed_profile, time_along
+from stack.planning.velocity import (
+    arc_length,
+    clearance_capped,
+    curvature,
+    parameterise,
+    speed_profile,
+    time_along,
+)
 
 
 @pytest.mark.parametrize("radius", [0.5, 2.0, 10.0])
@@ -69,3 +76,14 @@ def test_horizon_steering_angle_follows_the_curvature() -> None:
     assert hp.v_mps == pytest.approx(3.0 - 0.5 * 1.25)
     assert hp.steering_angle(0.33) == pytest.approx(math.atan(0.33 * 0.5))
     assert hp.heading_rad == pytest.approx(float(np.interp(hp.t_s, path.t, a)) + math.pi / 2, abs=0.02)
+
+
+def test_clearance_capped_slows_the_path_where_it_is_narrow_only() -> None:
+    xy = np.column_stack([np.linspace(0.0, 4.0, 9), np.zeros(9)])
+    s = xy[:, 0].copy()
+    path = parameterise(xy, s, np.zeros(9), 4.0, 0.5)
+    clear = np.array([1.0, 1.0, 1.0, 0.45, 0.40, 0.36, 1.0, 1.0, 1.0])
+    capped = clearance_capped(path, clear, 0.35, 0.05, 0.5)
+    np.testing.assert_allclose(capped.v[[0, 1, 2, 6, 7, 8]], 4.0)
+    np.testing.assert_allclose(capped.v[[3, 4, 5]], [2.0, 1.0, 0.5])  # (d - r) / c, at least v_min
+    assert capped.t[-1] > path.t[-1]
