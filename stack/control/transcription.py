@@ -7,6 +7,8 @@ over each interval, one dt, minimising  J = sum_k u_k' R_c u_k + dt  subject to
     x_0 = x(now),  |x_{N-1} - x_goal| <= delta_f componentwise (heading: cos(th - th_g) >= cos tol)
     u, v in [v_min, v_max], delta, dt within their bounds,  d(x_k, y_k) >= r_obs (k >= 1)
 
+(with ``clearance_per_speed_s`` = c > 0, a deviation: d(x_k, y_k) >= r_obs + c v_k, README)
+
 RK4, not Hermite-Simpson: the inputs are piecewise constant (the tracker holds u between
 knots, Trajectory stores N-1 inputs), which is what an RK4 step integrates exactly to 4th order;
 Hermite-Simpson would add N-1 midpoint states and a piecewise-linear input for no gain at N = 10.
@@ -304,11 +306,11 @@ class DirectTranscription:
 
         cost = X[0][5]
         r_obs = cfg.obstacle_radius_m
+        per_speed = cfg.clearance_per_speed_s  # 0: the paper's fixed radius (no speed term at all)
         for k in range(n):
             if k < n - 1:
                 add(X[k + 1] - step(X[k], U[k]), 0.0, 0.0)  # gap-closing first (Fatrop's layout)
                 cost = cost + ca.mtimes([U[k].T, Rc, U[k]])
-            per_speed = cfg.clearance_per_speed_s  # 0: the paper's fixed radius (no speed term at all)
             if k == 0:
                 add(X[0][:5] - p_x0, 0.0, 0.0)
             else:
