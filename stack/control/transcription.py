@@ -320,6 +320,9 @@ class DirectTranscription:
                 d_h = clearance(half(X[k], U[k]))
                 v_h = X[k][2] + 0.5 * X[k][5] * U[k][0]
                 add(d_h - per_speed * v_h if per_speed else d_h, r_obs, ca.inf, knot=k + 0.5)
+            if cfg.lateral_accel_max > 0 and k > 0:  # the friction circle's lateral part (a deviation)
+                lateral = X[k][2] ** 2 * ca.tan(X[k][4]) / wheelbase
+                add(lateral, -cfg.lateral_accel_max, cfg.lateral_accel_max)
             if k == n - 1:
                 add(ca.cos(X[k][3] - p_th), math.cos(cfg.final_tolerance[3]), ca.inf)
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])

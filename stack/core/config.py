@@ -323,8 +323,10 @@ class MapperConfig:
     # RTAB-Map's noise filter (Grid/NoiseFilteringRadius, Grid/NoiseFilteringMinNeighbors) in 2-D:
     # a frame's obstacle point is a hit only when at least this many of the frame's obstacle points
     # fall in its cell and the 8 around it (a wall or a leg gives dozens, one per image row in the
-    # height band; a mixed "ghost" pixel at a depth edge a few, strewn along its ray). 0: off.
-    noise_min_points: int = 0
+    # height band; a mixed "ghost" pixel at a depth edge a few, strewn along its ray). 0: off, as
+    # before (a deviation: the paper gives no RTAB-Map noise settings). Without prediction on the
+    # development buildings 74 -> 97 of 120 routes (docs/results/noise_filter/).
+    noise_min_points: int = 6
 
     def __post_init__(self) -> None:
         _positive(self, "resolution_m", "rate_hz", "log_odds_hit", "log_odds_max", "pixel_stride",
@@ -629,6 +631,13 @@ class TranscriptionConfig:
     # speed (real buildings, known map: p50 0.06 m at 3 m/s, 0.12 m at 4 m/s) while the footprint's
     # corners keep only ~0.04 m inside the 0.35 m radius, so fast drives scrape. [s]
     clearance_per_speed_s: float = 0.0
+    # Deviation (0: off, the paper's kinematic bounds only): |v^2 tan(delta) / L| at every knot
+    # stays within this lateral acceleration [m/s^2], half the tyres' mu g (~10 m/s^2), the rest
+    # left to braking and to what the kinematic model does not see. Why: the kinematic bicycle
+    # turns on its 1.1 m radius at any speed, the car does not: at 3.3 m/s on full lock it ran wide
+    # into known walls. Known map at 4 m/s, development buildings: 92 -> 117 of 120
+    # (docs/deviations.md, docs/results/lateral_accel/).
+    lateral_accel_max: float = 5.0
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
     # hold_on_failure: a failed cycle keeps following the last feasible trajectory (at most
@@ -643,7 +652,7 @@ class TranscriptionConfig:
 
     def __post_init__(self) -> None:
         _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s",
-                     "clearance_per_speed_s")
+                     "clearance_per_speed_s", "lateral_accel_max")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
                   "max_iterations", "window_margin_m")
         _interval(self, "dt_min_s", "dt_max_s")
@@ -691,10 +700,18 @@ class TrackerConfig:
     resync_speed_mps: float = 1.0  # re-seed the speed command from odometry beyond this gap
     resync_steer_rad: float = 0.15  # re-seed the steering command beyond this gap
     hold_after_end_s: float = 0.4  # past the gains' end, hold the last reference this long, then brake
+    # On a failed cycle: "brake" (the full brake at once, as before) or "follow" (an option: above
+    # v_min the car tracks the braking fallback, which slows at the DT's bound along the last
+    # feasible trajectory, while that is clear on the latest map with unknown space an obstacle;
+    # else, and below v_min, the full brake). Why: a full brake at 3 m/s mid-turn takes all the
+    # tyres' grip and spins the car (runtime/control_cycle.py, docs/deviations.md).
+    fallback: str = "brake"
 
     def __post_init__(self) -> None:
         _positive(self, "resync_speed_mps", "resync_steer_rad")
         _nonnegative(self, "hold_after_end_s")
+        if self.fallback not in ("brake", "follow"):
+            raise ConfigError(f"TrackerConfig.fallback must be 'brake' or 'follow', got {self.fallback!r}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -229,3 +229,23 @@ def test_a_speed_dependent_clearance_holds_at_every_knot_and_passes_an_obstacle_
     p = paper.trajectory.states
     margin = field.at(centre_xy(p[1:])) - per_speed * p[1:, 2] - CFG.obstacle_radius_m
     assert margin.min() < 0  # the paper's answer would break the speed-dependent bound
+
+
+def test_the_lateral_acceleration_bound_holds_at_every_knot_of_a_turn():
+    # A quarter turn at speed: unbounded, the kinematic model turns on full lock at 3 m/s.
+    start = State(0.0, 0.0, 3.0, 0.0, 0.0)
+    goal = State(2.0, 2.0, 3.0, math.pi / 2, 0.0)
+    field = disc_field((10.0, -10.0))  # nothing near
+    bound = 5.0
+    free = DirectTranscription(CFG).solve(TranscriptionProblem(start, goal, field, v_max=3.0))
+    held = DirectTranscription(TranscriptionConfig(lateral_accel_max=bound)).solve(
+        TranscriptionProblem(start, goal, field, v_max=3.0))
+    assert free.ok and held.ok
+
+    def lateral(traj: Trajectory) -> np.ndarray:
+        s = traj.states[1:]
+        return s[:, 2] ** 2 * np.tan(s[:, 4]) / VEH.wheelbase_m
+
+    assert np.abs(lateral(held.trajectory)).max() <= bound + 1e-3
+    assert np.abs(lateral(free.trajectory)).max() > bound  # the bound is what made the difference
+    assert held.trajectory.duration_s > free.trajectory.duration_s
