@@ -700,18 +700,10 @@ class TrackerConfig:
     resync_speed_mps: float = 1.0  # re-seed the speed command from odometry beyond this gap
     resync_steer_rad: float = 0.15  # re-seed the steering command beyond this gap
     hold_after_end_s: float = 0.4  # past the gains' end, hold the last reference this long, then brake
-    # On a failed cycle: "brake" (the full brake at once, as before) or "follow" (an option: above
-    # v_min the car tracks the braking fallback, which slows at the DT's bound along the last
-    # feasible trajectory, while that is clear on the latest map with unknown space an obstacle;
-    # else, and below v_min, the full brake). Why: a full brake at 3 m/s mid-turn takes all the
-    # tyres' grip and spins the car (runtime/control_cycle.py, docs/deviations.md).
-    fallback: str = "brake"
 
     def __post_init__(self) -> None:
         _positive(self, "resync_speed_mps", "resync_steer_rad")
         _nonnegative(self, "hold_after_end_s")
-        if self.fallback not in ("brake", "follow"):
-            raise ConfigError(f"TrackerConfig.fallback must be 'brake' or 'follow', got {self.fallback!r}")
 
 
 @dataclass(frozen=True, slots=True)

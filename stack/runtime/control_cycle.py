@@ -179,29 +179,10 @@ class ControlCycle:
         times = prev.times
         if times[-1] - t < cfg.hold_reserve_s or offset_m(prev, np.array([state.x, state.y])) > cfg.hold_offset_m:
             return False
-        return self._clear_ahead(prev, state, t)
-
-    def _follows_fallback(self, active: CycleResult, state: State, t: float) -> bool:
-        """Whether a failed cycle tracks its braking fallback instead of the full brake
-        (``TrackerConfig.fallback = "follow"``): faster than v_min, and the fallback (slowing at
-        the DT's bound along the last feasible trajectory) clear on the latest map with unknown
-        space an obstacle, as ``_holds`` checks."""
-        traj = active.trajectory
-        if (self.config.tracker.fallback != "follow" or traj is None or self._field is None
-                or state.v <= self.config.vehicle.v_min):
-            return False
-        return self._clear_ahead(traj, state, t)
-
-    def _clear_ahead(self, traj: Trajectory, state: State, t: float) -> bool:
-        """Whether the rest of ``traj`` from time ``t`` keeps the DT's radius at the footprint
-        centre (or the car's own clearance there, if that is less), sampled four times per knot
-        interval, on the latest map with unknown space an obstacle."""
-        cfg = self.config.transcription
-        times = traj.times
         k0 = max(int(np.searchsorted(times, t)) - 1, 0)
         s_k = np.arange(k0, len(times) - 1 + 1e-9, 0.25)
-        xy = np.stack([np.interp(s_k, np.arange(len(times)), traj.states[:, i]) for i in (0, 1)], axis=1)
-        th = np.interp(s_k, np.arange(len(times)), np.unwrap(traj.states[:, 3]))
+        xy = np.stack([np.interp(s_k, np.arange(len(times)), prev.states[:, i]) for i in (0, 1)], axis=1)
+        th = np.interp(s_k, np.arange(len(times)), np.unwrap(prev.states[:, 3]))
         centre_off = self.config.vehicle.centre_offset_m
         centre = xy + centre_off * np.stack([np.cos(th), np.sin(th)], axis=1)
         here = np.array([[state.x + centre_off * np.cos(state.theta), state.y + centre_off * np.sin(state.theta)]])
@@ -253,9 +234,6 @@ class ControlCycle:
         if active.held and traj is not None and t <= traj.times[-1] - self.config.transcription.hold_reserve_s:
             self._stuck_since = None  # still on the last feasible trajectory (_holds)
             return command
-        if self._follows_fallback(active, state, t):
-            self._stuck_since = None
-            return command  # slowing at the DT's bound along the fallback (TrackerConfig.fallback)
         self.tracker.reset()
         if abs(state.v) >= rec.stopped_speed_mps:
             self._stuck_since = None
