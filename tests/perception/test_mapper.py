@@ -150,10 +150,10 @@ def test_the_noise_filter_drops_a_lone_ghost_point_and_keeps_the_wall() -> None:
     v = int(np.argmin(np.abs((np.arange(H) - K.cy) / K.fy * 1.2 - (CAM_H - 0.3))))  # a row 0.3 m up at 1.2 m
     z[v, W // 2] = 1.2  # one mixed pixel at 1.2 m, in the obstacle band, in front of the wall
     ghost = DepthFrame(z, K, frame.pose_world, CAM_H, 0.0)
-    plain = OccupancyMapper(bounds_xy=(-1.0, -3.0, 5.0, 3.0))
+    plain = OccupancyMapper(MapperConfig(noise_min_points=0), bounds_xy=(-1.0, -3.0, 5.0, 3.0))
     plain.integrate(ghost)
     assert value_at(plain.publish(0.0), 1.22, -0.01) == OCCUPIED  # without the filter: a phantom obstacle
-    filtered = OccupancyMapper(MapperConfig(noise_min_points=3), bounds_xy=(-1.0, -3.0, 5.0, 3.0))
+    filtered = OccupancyMapper(bounds_xy=(-1.0, -3.0, 5.0, 3.0))  # the default: 6 points
     filtered.integrate(ghost)
     grid = filtered.publish(0.0)
     assert value_at(grid, 1.22, -0.01) != OCCUPIED
