@@ -323,7 +323,7 @@ class MapperConfig:
     # RTAB-Map's noise filter (Grid/NoiseFilteringRadius, Grid/NoiseFilteringMinNeighbors) in 2-D:
     # a frame's obstacle point is a hit only when at least this many of the frame's obstacle points
     # fall in its cell and the 8 around it (a wall or a leg gives dozens, one per image row in the
-    # height band; a mixed "ghost" pixel at a depth edge a few, strewn along its ray). 0: off, as
+    # height band; a mixed "ghost" pixel at a depth edge a few, strewn along its ray). 0 (or 1): off, as
     # before (a deviation: the paper gives no RTAB-Map noise settings). Without prediction on the
     # development buildings 74 -> 97 of 120 routes (docs/results/noise_filter/).
     noise_min_points: int = 6

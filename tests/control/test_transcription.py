@@ -219,7 +219,7 @@ def test_a_goal_speed_out_of_reach_is_clamped_to_what_the_car_can_reach(dt_solve
     assert reach - 2 * CFG.final_tolerance[2] - TOL <= res.trajectory.states[-1, 2] <= reach + TOL
 
 
-def test_a_speed_dependent_clearance_holds_at_every_knot_and_passes_an_obstacle_wider_or_slower():
+def test_a_speed_dependent_clearance_holds_at_every_knot_where_the_fixed_radius_answer_breaks_it():
     field = disc_field((2.5, 0.6))  # beside the line: the paper's radius lets the car pass it at speed
     start, goal = ahead(0.0, v=3.0)
     per_speed = 0.05

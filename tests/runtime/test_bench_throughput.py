@@ -7,11 +7,10 @@ import pytest
 from stack.runtime.tools.bench import throughput
 
 
-def test_throughput_runs_the_batch_and_derives_its_rates_from_it(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(throughput, "CELLS", (("none", 2.0),))  # one short cell keeps the test short
-    monkeypatch.setattr(throughput, "WORLDS", ["straight"])
+def test_throughput_runs_the_batch_and_derives_its_rates_from_it() -> None:
     seen: list[dict] = []
-    doc = throughput.batch_throughput(trials_per_cell=2, workers=2, progress=seen.append)
+    doc = throughput.batch_throughput(trials_per_cell=2, workers=2, progress=seen.append,
+                                      cells=(("none", 2.0),), worlds=["straight"])  # short, for the test
     assert doc["trials"] == 2 == len(seen) and doc["workers"] == 2
     assert doc["trials_per_min"] == pytest.approx(2 / doc["wall_s"] * 60, rel=0.01)
     assert doc["projected_400_trials_min"] == pytest.approx(400 / doc["trials_per_min"], rel=0.01)
