@@ -716,7 +716,7 @@ class RecoveryConfig:
     cycle failing, it makes constant-steering arcs (reverse first) whose swept footprint keeps
     ``margin_m`` on the planning map: one reverse arc to the most clearance, or, when the plan
     leads more than ``heading_tolerance_rad`` away from the heading, a K-turn towards it; then
-    it replans. At most ``max_attempts`` manoeuvres per trial.
+    it replans. At most ``max_attempts`` manoeuvres in a row (``reset_after_m`` ends a row).
     """
 
     enabled: bool = True
@@ -729,7 +729,14 @@ class RecoveryConfig:
     margin_m: float = 0.05  # least footprint clearance along an arc [m]
     heading_tolerance_rad: float = 0.8  # plan direction this far off the heading -> K-turn
     max_arcs: int = 6  # per manoeuvre
-    max_attempts: int = 5
+    max_attempts: int = 5  # manoeuvres in a row, without reset_after_m driven between them
+    # Deviation (control_cycle.py, README): a manoeuvre stops counting towards max_attempts once
+    # the car has driven this far after it [m] (the camera's 3 m range: past what it saw when it
+    # stopped, it faces new space); 0 counts every manoeuvre of the trial, as before. Without
+    # prediction the car turns back out of each dead end it drives into, and a building has more
+    # than five on some routes: 12 of 16 failed development routes at 3 m/s ended
+    # recovery_exhausted with every manoeuvre driven out (docs/results.md).
+    reset_after_m: float = 3.0
     # The searched manoeuvre onto the planned path (stack/control/manoeuvre.py, Hybrid A*); the
     # greedy arcs above remain for when there is no path or the search finds nothing.
     search: bool = True
@@ -753,7 +760,7 @@ class RecoveryConfig:
         _nonnegative(self, "switch_cost", "search_skip_m")
         if self.reverse_cost < 1.0:
             raise ConfigError(f"RecoveryConfig.reverse_cost must be >= 1, got {self.reverse_cost}")
-        _nonnegative(self, "margin_m", "max_attempts")
+        _nonnegative(self, "margin_m", "max_attempts", "reset_after_m")
         if not self.steering_candidates:
             raise ConfigError("RecoveryConfig.steering_candidates must not be empty")
 

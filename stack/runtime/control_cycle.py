@@ -32,7 +32,8 @@ from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
 from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
-from stack.core.config import ClearanceConfig, StackConfig
+from stack.core.config import ClearanceConfig, StackConfig, VehicleConfig
+from stack.core.grid import FREE, UNKNOWN
 from stack.planning.clearance import build_clearance, crop_grid
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
 from stack.planning.planner import PlannerConfig, PlanningProblem, PlanResult, plan
@@ -94,6 +95,9 @@ class ControlCycle:
         self._failed_in_row = 0  # failed cycles since the last good one
         self.recovery = Recovery(config.recovery, config.vehicle)
         self.recoveries = 0  # backing-up manoeuvres started
+        self.recoveries_in_row = 0  # ... since the car last drove RecoveryConfig.reset_after_m on plans
+        self._driven_m = 0.0  # driven on plans since the last manoeuvre [m]
+        self._last_xy: tuple[float, float] | None = None
         self._stuck_since: float | None = None
         self._field: DistanceField | None = None  # clearance of the latest planning map
         self._towards: tuple[float, float] | None = None  # the latest plan's horizon point
@@ -223,8 +227,10 @@ class ControlCycle:
             if command is not None:
                 return command
             self._stuck_since = None
+            self._driven_m, self._last_xy = 0.0, None
             self.tracker.reset()
             return DriveCommand(0.0, state.delta, brake=True)
+        self._count_driven(state)
         self.tracker.v_max = v_max
         command = self.tracker.command(active.gains, state, t)
         if active.ok:
@@ -239,7 +245,7 @@ class ControlCycle:
             self._stuck_since = None
         elif self._stuck_since is None:
             self._stuck_since = t
-        elif (rec.enabled and self.recoveries < rec.max_attempts and self._field is not None
+        elif (rec.enabled and self.recoveries_in_row < rec.max_attempts and self._field is not None
               and t - self._stuck_since >= rec.after_s):
             self._stuck_since = t  # no admissible arc: look again after another after_s
             field = self._recovery_field(state)
@@ -249,24 +255,74 @@ class ControlCycle:
                                          goal_clearance_m=self.config.transcription.obstacle_radius_m)
             if self.recovery.start(field, state, t, self._towards, planned):
                 self.recoveries += 1
+                self.recoveries_in_row += 1
                 move = self.recovery.command(state, t)
                 if move is not None:
                     return move
         return DriveCommand(0.0, command.steering_rad, brake=True)
 
+    def _count_driven(self, state: State) -> None:
+        """Distance driven on plans since the last manoeuvre; past ``RecoveryConfig.reset_after_m``
+        the manoeuvres before it stop counting towards ``max_attempts``: the car drove out of
+        where it was stuck, and the next stop is a new one (a dead end further on)."""
+        xy = (state.x, state.y)
+        if self._last_xy is not None and abs(state.v) >= self.config.recovery.stopped_speed_mps:  # no jitter at rest
+            self._driven_m += math.hypot(xy[0] - self._last_xy[0], xy[1] - self._last_xy[1])
+        self._last_xy = xy
+        reset = self.config.recovery.reset_after_m
+        if reset > 0.0 and self._driven_m >= reset:
+            self.recoveries_in_row = 0
+
     def _recovery_field(self, state: State) -> DistanceField:
         """Clearance for choosing manoeuvres: the latest planning map around the car with unknown
         space as an obstacle. Planning counts unknown as free (the paper's optimism); a slow
-        manoeuvre, often in reverse, into space nobody has seen is not worth that risk."""
-        r = self.config.recovery.window_m
-        return self._seen_field(np.array([state.x - r, state.y - r]), np.array([state.x + r, state.y + r]))
+        manoeuvre, often in reverse, into space nobody has seen is not worth that risk.
 
-    def _seen_field(self, lo: np.ndarray, hi: np.ndarray) -> DistanceField:
-        """The latest planning map's clearance between corners lo and hi [m], unknown space an obstacle."""
+        The car's own footprint, grown by ``RecoveryConfig.margin_m``, counts as free where the
+        map does not know it: the car stands there, and the camera never sees the cells under
+        it. Without that the car's own clearance read 0, every arc passed the "no closer than
+        it already is" test, and the manoeuvre chosen at a trial's start reversed into a wall the
+        look-around had mapped; the arc was then refused on the planning map, five times, and the
+        car never moved (3 of the 16 failed development routes without prediction, 3 m/s;
+        docs/results.md)."""
+        r = self.config.recovery.window_m
+        return self._seen_field(np.array([state.x - r, state.y - r]), np.array([state.x + r, state.y + r]),
+                                standing=state)
+
+    def _seen_field(self, lo: np.ndarray, hi: np.ndarray, standing: State | None = None) -> DistanceField:
+        """The latest planning map's clearance between corners lo and hi [m], unknown space an
+        obstacle, except the unknown cells under the footprint at ``standing`` (grown by
+        ``RecoveryConfig.margin_m``) when given."""
         assert self._field is not None
         if self._map is None:
             return self._field
-        return build_clearance(crop_grid(self._map, lo, hi), ClearanceConfig(unknown_is_free=False))
+        grid = crop_grid(self._map, lo, hi)
+        if standing is not None:
+            grid = free_under_footprint(grid, standing, self.config.vehicle, self.config.recovery.margin_m)
+        return build_clearance(grid, ClearanceConfig(unknown_is_free=False))
+
+
+def free_under_footprint(grid: OccupancyGrid, state: State, vehicle: VehicleConfig, grow_m: float) -> OccupancyGrid:
+    """``grid`` with its unknown cells inside the footprint at ``state`` (rear-axle pose), grown
+    by ``grow_m`` on every side, set free; occupied cells stay occupied."""
+    half = 0.5 * vehicle.width_m + grow_m
+    rear, front = -vehicle.rear_overhang_m - grow_m, vehicle.length_m - vehicle.rear_overhang_m + grow_m
+    reach = math.hypot(max(-rear, front), half)
+    rows, cols = np.nonzero(grid.data == UNKNOWN)
+    if rows.size == 0:
+        return grid
+    xy = grid.cell_to_world(rows, cols)
+    near = np.hypot(xy[:, 0] - state.x, xy[:, 1] - state.y) <= reach + grid.resolution
+    rows, cols, xy = rows[near], cols[near], xy[near]
+    c, s = math.cos(state.theta), math.sin(state.theta)
+    along = c * (xy[:, 0] - state.x) + s * (xy[:, 1] - state.y)
+    across = -s * (xy[:, 0] - state.x) + c * (xy[:, 1] - state.y)
+    inside = (along >= rear) & (along <= front) & (np.abs(across) <= half)
+    if not inside.any():
+        return grid
+    data = grid.data.copy()
+    data[rows[inside], cols[inside]] = FREE
+    return grid.with_data(data)
 
 
 def state_xy(state: State) -> np.ndarray:

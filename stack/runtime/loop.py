@@ -415,7 +415,7 @@ class AutonomyLoop(Generic[R]):
         last = self._last_plan
         if last is not None and last.plan.status is PlanStatus.GOAL_INVALID:
             return FailureReason.GOAL_BLOCKED
-        if self.cfg.recovery.enabled and self.cycle.recoveries >= self.cfg.recovery.max_attempts:
+        if self.cfg.recovery.enabled and self.cycle.recoveries_in_row >= self.cfg.recovery.max_attempts:
             return FailureReason.RECOVERY_EXHAUSTED
         if last is None or last.plan.status is PlanStatus.FAILED:
             return FailureReason.NO_PATH

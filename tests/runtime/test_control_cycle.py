@@ -2,6 +2,7 @@
 cycle counts its DT solves and their failures (TrialMetrics.dt_failure_rate)."""
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -165,3 +166,82 @@ def test_only_one_failed_cycle_in_a_row_is_held() -> None:
     second = cycle.run(_hall(), state, goal, 3.0, 0.4)
     assert not second.ok and not second.held
     assert cycle.track(second, state, 0.42, 3.0).brake
+
+
+def test_the_footprint_frees_only_unknown_cells_under_the_grown_footprint() -> None:
+    from stack.core import OCCUPIED, UNKNOWN
+    from stack.core.config import VehicleConfig
+    from stack.runtime.control_cycle import free_under_footprint
+
+    veh = VehicleConfig()
+    grid = OccupancyGrid.filled((80, 80), UNKNOWN, 0.05, Pose2D(-2.0, -2.0, 0.0))
+    data = grid.data.copy()
+    r, c = grid.world_to_cell(np.array([[0.2, 0.0]]))
+    data[r[0], c[0]] = OCCUPIED  # an obstacle cell under the car stays one
+    state = State(0.0, 0.0, 0.0, math.pi / 2, 0.0)  # rear axle at the origin, facing +y
+    out = free_under_footprint(grid.with_data(data), state, veh, 0.05)
+    front = veh.length_m - veh.rear_overhang_m
+    assert out.values_at(np.array([[0.0, front]]))[0] == FREE  # the front bumper, +y
+    assert out.values_at(np.array([[0.0, -veh.rear_overhang_m]]))[0] == FREE
+    assert out.values_at(np.array([[0.5 * veh.width_m + 0.03, 0.1]]))[0] == FREE  # inside the growth
+    assert out.values_at(np.array([[0.2, 0.0]]))[0] == OCCUPIED
+    assert out.values_at(np.array([[0.5 * veh.width_m + 0.2, 0.1]]))[0] == UNKNOWN  # beyond it
+    assert out.values_at(np.array([[0.0, front + 0.2]]))[0] == UNKNOWN
+    grown_cells = (veh.length_m + 0.2) * (veh.width_m + 0.2) / 0.05**2  # the rectangle, a cell more each side
+    assert 0 < np.count_nonzero(out.data == FREE) <= grown_cells
+
+
+def test_the_manoeuvre_map_gives_a_car_standing_on_unseen_cells_its_clearance() -> None:
+    """Cells under the car are never seen; counted as obstacles they gave the car 0 clearance,
+    and then any arc, into a mapped wall too, passed the manoeuvre's "no closer" test."""
+    from stack.control.recovery import footprint_points
+    from stack.core import UNKNOWN
+
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    hall = _hall()
+    data = hall.data.copy()
+    state = State(0.0, 0.0, 0.0, 0.0, 0.0)
+    r, c = hall.world_to_cell(np.array([[state.x, state.y]]))
+    data[r[0] - 6:r[0] + 7, c[0] - 4:c[0] + 10] = UNKNOWN  # the patch under the car
+    unseen = hall.with_data(data)
+    cycle.run(unseen, state, (15.0, 0.0), 3.0, 0.0)
+    field = cycle._recovery_field(state)
+    veh = cycle.config.vehicle
+    pts = footprint_points(veh, np.array([state.x]), np.array([state.y]), np.array([state.theta]))
+    own = float(field.at(pts.reshape(-1, 2)).min())
+    assert own >= cycle.config.recovery.margin_m - 0.051  # the growth, to a cell
+    plain = cycle._seen_field(np.array([-6.0, -6.0]), np.array([6.0, 6.0]))
+    assert float(plain.at(pts.reshape(-1, 2)).min()) == 0.0  # what it was without the footprint
+
+
+def _drive_straight(cycle: ControlCycle, start_m: float, end_m: float, v: float) -> None:
+    for x in np.arange(start_m, end_m + 1e-9, 0.02):
+        cycle._count_driven(State(float(x), 0.0, v, 0.0, 0.0))
+
+
+def test_manoeuvres_stop_counting_once_the_car_has_driven_on() -> None:
+    """A building has more dead ends than the manoeuvre limit on some routes: the limit is per
+    stop, not per trial (RecoveryConfig.reset_after_m)."""
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    reset = cycle.config.recovery.reset_after_m
+    cycle.recoveries_in_row = cycle.recoveries = 4
+    _drive_straight(cycle, 0.0, 0.9 * reset, 1.0)
+    assert cycle.recoveries_in_row == 4  # not far enough yet
+    _drive_straight(cycle, 0.9 * reset, 1.05 * reset, 1.0)
+    assert cycle.recoveries_in_row == 0 and cycle.recoveries == 4  # the trial's total is kept
+
+
+def test_a_car_at_rest_does_not_reset_the_manoeuvre_count() -> None:
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    cycle.recoveries_in_row = 3
+    _drive_straight(cycle, 0.0, 2 * cycle.config.recovery.reset_after_m, 0.0)  # positions jitter, speed 0
+    assert cycle.recoveries_in_row == 3
+
+
+def test_reset_after_zero_counts_every_manoeuvre_of_the_trial() -> None:
+    cfg = StackConfig()
+    cfg = dataclasses.replace(cfg, recovery=dataclasses.replace(cfg.recovery, reset_after_m=0.0))
+    cycle = ControlCycle(cfg, np.random.default_rng(0))
+    cycle.recoveries_in_row = 3
+    _drive_straight(cycle, 0.0, 20.0, 1.0)
+    assert cycle.recoveries_in_row == 3

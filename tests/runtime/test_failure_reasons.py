@@ -113,7 +113,7 @@ def test_planner_failure_after_the_last_manoeuvre() -> None:
     world = generate("straight", 3)
     loop, _ = _loop_at(world.grid)
     assert loop._planner_failure_reason() is FailureReason.NO_PATH  # no cycle yet
-    loop.cycle.recoveries = StackConfig().recovery.max_attempts
+    loop.cycle.recoveries = loop.cycle.recoveries_in_row = StackConfig().recovery.max_attempts
     assert loop._planner_failure_reason() is FailureReason.RECOVERY_EXHAUSTED
 
 
@@ -121,7 +121,7 @@ def test_a_blocked_goal_is_named_even_after_the_last_manoeuvre() -> None:
     # Manoeuvres cannot unblock a goal: a trial that spent them on one is goal_blocked.
     world = generate("straight", 3)
     loop, _ = _loop_at(world.grid)
-    loop.cycle.recoveries = StackConfig().recovery.max_attempts
+    loop.cycle.recoveries = loop.cycle.recoveries_in_row = StackConfig().recovery.max_attempts
     loop._last_plan = SimpleNamespace(plan=SimpleNamespace(status=PlanStatus.GOAL_INVALID))  # type: ignore[assignment]
     assert loop._planner_failure_reason() is FailureReason.GOAL_BLOCKED
     loop._last_plan = SimpleNamespace(plan=SimpleNamespace(status=PlanStatus.FAILED))  # type: ignore[assignment]
