@@ -141,4 +141,5 @@ def test_shipped_benchmarks_parse(mission: str) -> None:
 
     spec = load_experiment(MISSIONS_DIR / f"{mission}.toml")
     assert spec.trials == len(spec.pairs) >= (100 if mission == "buildings" else 30)
-    assert {c.latency for c in spec.cells} == {"budget"}
+    # the development cells are deterministic; the test set reports measured latency beside them
+    assert {c.latency for c in spec.cells} == ({"budget"} if mission == "buildings" else {"budget", "measured"})
