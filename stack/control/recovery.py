@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from stack.core import DistanceField, DriveCommand, State, wrap_angle
+from stack.core import FREE, UNKNOWN, DistanceField, DriveCommand, OccupancyGrid, State, wrap_angle
 from stack.core.config import RecoveryConfig, VehicleConfig
 
 
@@ -45,6 +45,29 @@ def footprint_points(vehicle: VehicleConfig, x: NDArray[np.float64], y: NDArray[
     px = x[:, None] + c * local[:, 0] - s * local[:, 1]
     py = y[:, None] + s * local[:, 0] + c * local[:, 1]
     return np.stack([px, py], axis=-1)
+
+
+def free_under_footprint(grid: OccupancyGrid, state: State, vehicle: VehicleConfig, grow_m: float) -> OccupancyGrid:
+    """``grid`` with its unknown cells inside the footprint at ``state`` (rear-axle pose), grown
+    by ``grow_m`` on every side, set free; occupied cells stay occupied."""
+    half = 0.5 * vehicle.width_m + grow_m
+    rear, front = -vehicle.rear_overhang_m - grow_m, vehicle.length_m - vehicle.rear_overhang_m + grow_m
+    reach = math.hypot(max(-rear, front), half)
+    rows, cols = np.nonzero(grid.data == UNKNOWN)
+    if rows.size == 0:
+        return grid
+    xy = grid.cell_to_world(rows, cols)
+    near = np.hypot(xy[:, 0] - state.x, xy[:, 1] - state.y) <= reach + grid.resolution
+    rows, cols, xy = rows[near], cols[near], xy[near]
+    c, s = math.cos(state.theta), math.sin(state.theta)
+    along = c * (xy[:, 0] - state.x) + s * (xy[:, 1] - state.y)
+    across = -s * (xy[:, 0] - state.x) + c * (xy[:, 1] - state.y)
+    inside = (along >= rear) & (along <= front) & (np.abs(across) <= half)
+    if not inside.any():
+        return grid
+    data = grid.data.copy()
+    data[rows[inside], cols[inside]] = FREE
+    return grid.with_data(data)
 
 
 def arc(state: State, delta: float, distance_m: float, wheelbase_m: float, *, reverse: bool = True,

@@ -27,13 +27,12 @@ import numpy as np
 
 from stack.control.fallback import brake_along, offset_m
 from stack.control.manoeuvre import plan_manoeuvre
-from stack.control.recovery import Recovery
+from stack.control.recovery import Recovery, free_under_footprint
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
 from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
-from stack.core.config import ClearanceConfig, StackConfig, VehicleConfig
-from stack.core.grid import FREE, UNKNOWN
+from stack.core.config import ClearanceConfig, StackConfig
 from stack.planning.clearance import build_clearance, crop_grid
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
 from stack.planning.planner import PlannerConfig, PlanningProblem, PlanResult, plan
@@ -300,29 +299,6 @@ class ControlCycle:
         if standing is not None:
             grid = free_under_footprint(grid, standing, self.config.vehicle, self.config.recovery.margin_m)
         return build_clearance(grid, ClearanceConfig(unknown_is_free=False))
-
-
-def free_under_footprint(grid: OccupancyGrid, state: State, vehicle: VehicleConfig, grow_m: float) -> OccupancyGrid:
-    """``grid`` with its unknown cells inside the footprint at ``state`` (rear-axle pose), grown
-    by ``grow_m`` on every side, set free; occupied cells stay occupied."""
-    half = 0.5 * vehicle.width_m + grow_m
-    rear, front = -vehicle.rear_overhang_m - grow_m, vehicle.length_m - vehicle.rear_overhang_m + grow_m
-    reach = math.hypot(max(-rear, front), half)
-    rows, cols = np.nonzero(grid.data == UNKNOWN)
-    if rows.size == 0:
-        return grid
-    xy = grid.cell_to_world(rows, cols)
-    near = np.hypot(xy[:, 0] - state.x, xy[:, 1] - state.y) <= reach + grid.resolution
-    rows, cols, xy = rows[near], cols[near], xy[near]
-    c, s = math.cos(state.theta), math.sin(state.theta)
-    along = c * (xy[:, 0] - state.x) + s * (xy[:, 1] - state.y)
-    across = -s * (xy[:, 0] - state.x) + c * (xy[:, 1] - state.y)
-    inside = (along >= rear) & (along <= front) & (np.abs(across) <= half)
-    if not inside.any():
-        return grid
-    data = grid.data.copy()
-    data[rows[inside], cols[inside]] = FREE
-    return grid.with_data(data)
 
 
 def state_xy(state: State) -> np.ndarray:

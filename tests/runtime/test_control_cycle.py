@@ -169,9 +169,9 @@ def test_only_one_failed_cycle_in_a_row_is_held() -> None:
 
 
 def test_the_footprint_frees_only_unknown_cells_under_the_grown_footprint() -> None:
+    from stack.control.recovery import free_under_footprint
     from stack.core import OCCUPIED, UNKNOWN
     from stack.core.config import VehicleConfig
-    from stack.runtime.control_cycle import free_under_footprint
 
     veh = VehicleConfig()
     grid = OccupancyGrid.filled((80, 80), UNKNOWN, 0.05, Pose2D(-2.0, -2.0, 0.0))
