@@ -52,13 +52,8 @@ def free_under_footprint(grid: OccupancyGrid, state: State, vehicle: VehicleConf
     by ``grow_m`` on every side, set free; occupied cells stay occupied."""
     half = 0.5 * vehicle.width_m + grow_m
     rear, front = -vehicle.rear_overhang_m - grow_m, vehicle.length_m - vehicle.rear_overhang_m + grow_m
-    reach = math.hypot(max(-rear, front), half)
     rows, cols = np.nonzero(grid.data == UNKNOWN)
-    if rows.size == 0:
-        return grid
     xy = grid.cell_to_world(rows, cols)
-    near = np.hypot(xy[:, 0] - state.x, xy[:, 1] - state.y) <= reach + grid.resolution
-    rows, cols, xy = rows[near], cols[near], xy[near]
     c, s = math.cos(state.theta), math.sin(state.theta)
     along = c * (xy[:, 0] - state.x) + s * (xy[:, 1] - state.y)
     across = -s * (xy[:, 0] - state.x) + c * (xy[:, 1] - state.y)
