@@ -422,6 +422,41 @@ def test_the_map_zooms_about_the_pointer_pans_by_dragging_and_clicks_stay_true(p
     wait_for(lambda: canvas.get_attribute("data-zoom") == "1.00", 5, "the whole map again")
 
 
+def test_a_drag_begun_right_after_a_click_pans_and_places_nothing(page: Any, server: Server) -> None:
+    """Chromium runs input before timers: a press can arrive before the last release's timer."""
+    page.goto(f"{server.url}/#/run")
+    page.select_option("#world-kind", "map")
+    page.select_option("#map", "building_31")
+    page.locator("#world-note").filter(has_text="building_31").wait_for()
+    box = page.locator("#preview").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -600)  # zoomed in, so a drag pans
+    wait_for(lambda: float(page.locator("#preview").get_attribute("data-zoom") or 1) > 2, 5, "zoomed in")
+    placed = page.evaluate(
+        """async ([x, y]) => {
+          const c = document.querySelector("#preview");
+          const ev = (type, px, buttons) => {
+            const init = { clientX: px, clientY: y, buttons, bubbles: true, pointerId: 1, isPrimary: true };
+            c.dispatchEvent(type === "click" ? new MouseEvent(type, init) : new PointerEvent(type, init));
+          };
+          ev("pointerdown", x, 1); ev("pointerup", x, 0); ev("click", x, 0);  // a click places the goal
+          const first = [document.querySelector("#goal-x").value, document.querySelector("#goal-y").value];
+          ev("pointerdown", x, 1);  // the next press, before the click's timer has run
+          await new Promise((r) => setTimeout(r, 0));
+          for (const dx of [10, 20, 40]) ev("pointermove", x + dx, 1);
+          ev("pointerup", x + 40, 0); ev("click", x + 40, 0);  // a drag: pans, places nothing
+          return [first, [document.querySelector("#goal-x").value, document.querySelector("#goal-y").value]];
+        }""",
+        [cx, cy],
+    )
+    first, after_drag = placed
+    assert after_drag == first, "the drag placed a goal"
+    page.mouse.click(cx + 40, cy)  # the map moved 40 px with the drag: the first point is under it now
+    moved = (float(page.input_value("#goal-x")), float(page.input_value("#goal-y")))
+    assert moved == pytest.approx((float(first[0]), float(first[1])), abs=0.06)
+
+
 def test_a_replay_in_one_browser_leaves_every_other_browsers_3d_view_live(browser: Any, server: Server) -> None:
     server.idle()
     done = server.trial(world="straight:3", v_max=1.0, timeout_s=2.0)["id"]

@@ -64,13 +64,16 @@ export class MapView {
       this.draw();
     });
     canvas.addEventListener("pointerup", () => {
+      const ended = drag;
       if (drag && drag.pose && this.poseDraft) {
         const pose = this.poseDraft;
         this.poseDraft = null;
         this.draw();
         this.onPose(pose);
       }
-      setTimeout(() => { drag = null; }, 0);
+      // kept until its click has been seen; the browser runs input before timers, so the next
+      // press can begin before this runs, and must not lose its drag (it would place a goal)
+      setTimeout(() => { if (drag === ended) drag = null; }, 0);
     });
     canvas.addEventListener("dblclick", () => { this.zoom = 1; this.pan = [0, 0]; this.draw(); });
     this._resize = () => this.draw();
