@@ -70,7 +70,7 @@ from numpy.typing import NDArray
 
 from stack.control.fallback import brake_along
 from stack.control.guess import along_path, straight
-from stack.control.window import ClearanceWindow, extract_window
+from stack.control.window import ClearanceWindow, extract_window, path_offset_values
 from stack.core import ConfigError, DistanceField, Path, State, Trajectory
 from stack.core.config import TranscriptionConfig, VehicleConfig
 from stack.vehicle import bicycle
@@ -121,6 +121,10 @@ class TranscriptionProblem:
     t0: float = 0.0  # loop time of ``start`` [s]; becomes Trajectory.t0
     reference: Path | None = None  # the smoothed path the horizon point lies on (for the guess)
     reference_s: tuple[float, float] | None = None  # its arc lengths at the car and at ``goal`` [m]
+    # ``goal`` is the trial's goal (the horizon reaches past it): the last knot need only reach
+    # it, at any speed within the bounds and heading within 90 degrees of the path's (a deviation,
+    # TranscriptionConfig.free_goal_arrival)
+    at_goal: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,6 +155,7 @@ class _NLP:
     equality: list[bool]  # (G,) row is an equality (lbg == ubg), for Fatrop
     clearance_rows: NDArray[np.intp]  # rows of g that are clearance constraints
     clearance_knots: NDArray[np.float64]  # the knot of each clearance row (k, or k + 0.5 for a midpoint)
+    heading_row: int  # the row of the final heading condition cos(theta - theta_goal) >= cos tol
 
 
 def signed_values(window: ClearanceWindow) -> NDArray[np.float64]:
@@ -228,6 +233,7 @@ class DirectTranscription:
         nlp = self._build_nlp()
         self._lbg, self._ubg = nlp.lbg, nlp.ubg
         self._clearance_rows, self._clearance_knots = nlp.clearance_rows, nlp.clearance_knots
+        self._heading_row = nlp.heading_row
         jit_dir = tempfile.mkdtemp(prefix="prednav-dt-jit-") if config.compile == "cached" else None
         self._jit = _jit_options(config, jit_dir) if jit_dir is not None else None
         with _jit_lock(self._jit is not None):
@@ -280,6 +286,7 @@ class DirectTranscription:
         p_org = ca.MX.sym("origin", 2)
         p_inv = ca.MX.sym("inv_spacing")
         p_vals = ca.MX.sym("window", cells * cells)
+        p_ref = ca.MX.sym("path_offset", cells * cells if cfg.path_weight > 0 else 0)
         X = [ca.MX.sym(f"X{k}", NX) for k in range(n)]
         U = [ca.MX.sym(f"U{k}", NU) for k in range(n - 1)]
         Rc = np.diag(cfg.input_weights)
@@ -314,6 +321,8 @@ class DirectTranscription:
             if k == 0:
                 add(X[0][:5] - p_x0, 0.0, 0.0)
             else:
+                if cfg.path_weight > 0:  # the path-offset term (a deviation, TranscriptionConfig)
+                    cost = cost + cfg.path_weight * lut((X[k][:2] - p_org) * p_inv, p_ref) ** 2
                 d_k = clearance(at_centre(X[k]))
                 add(d_k - per_speed * X[k][2] if per_speed else d_k, r_obs, ca.inf, knot=k)
             if cfg.check_midpoints and 0 < k < n - 1:
@@ -324,12 +333,13 @@ class DirectTranscription:
                 lateral = X[k][2] ** 2 * ca.tan(X[k][4]) / wheelbase
                 add(lateral, -cfg.lateral_accel_max, cfg.lateral_accel_max)
             if k == n - 1:
+                heading_row = len(lbg)
                 add(ca.cos(X[k][3] - p_th), math.cos(cfg.final_tolerance[3]), ca.inf)
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])
-        p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals)
+        p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals, p_ref)
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
         return _NLP(nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp),
-                    np.array(clearance_knots))
+                    np.array(clearance_knots), heading_row)
 
     def _make_solver(self, nlp: dict[str, ca.MX], equality: list[bool], *, warm: bool) -> ca.Function:
         cfg = self.config
@@ -410,21 +420,24 @@ class DirectTranscription:
         # changes the path to the answer, not the answer.
         window = extract_window(problem.field, np.vstack([x_start[:2], x_goal[:2]]), cfg.window_cells,
                                 cfg.window_margin_m)
+        free_arrival = problem.at_goal and cfg.free_goal_arrival
         lbx, ubx = self._bounds(x_goal, problem.v_max, window.origin_xy, window.upper_xy,
-                                window.spacing_m)
+                                window.spacing_m, free_speed=free_arrival)
         w0 = np.clip(w0, lbx, ubx)
         # Capped just above the obstacle radius: in free space the constraint is then flat. Uncapped,
         # the distance field's ridge along a corridor's centreline (d = w/2 - |x|, a kink exactly
         # where the path runs) enters the barrier's gradient and stalls both solvers.
         cap = cfg.obstacle_radius_m + cfg.field_cap_margin_m + cfg.clearance_per_speed_s * problem.v_max
         params = np.concatenate([x_start, [x_goal[3]], window.origin_xy, [1.0 / window.spacing_m],
-                                 np.minimum(signed_values(window), cap)])
+                                 np.minimum(signed_values(window), cap), self._path_offset(problem, window)])
         # Bilinear interpolation on the window's spacing h overestimates a convex distance by up
         # to ~h^2 / (8 r) near a point obstacle at r; the bound is raised by that much.
         lbg = self._lbg.copy()
         r_obs = cfg.obstacle_radius_m
         bound = r_obs + window.spacing_m**2 / (8.0 * r_obs)
         lbg[self._clearance_rows] = bound
+        if free_arrival:
+            lbg[self._heading_row] = 0.0  # within 90 degrees of the path's heading: not backwards
         # Stopped closer than r_obs (a braking stop beside a wall), every problem would be
         # infeasible from knot 1 on: the first start_relax_knots only keep the clearance the
         # start has (deviation from the paper, README). Moving (v >= v_min), a start that close
@@ -471,6 +484,21 @@ class DirectTranscription:
         return TranscriptionResult(
             status, self._trajectory(w, problem.t0), iterations, elapsed, float(sol["f"]), message,
             primal=w, multipliers=(np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()))
+
+    def _path_offset(self, problem: TranscriptionProblem, window: ClearanceWindow) -> NDArray[np.float64]:
+        """The path-offset parameter: the reference between the car and the horizon point; flat
+        (no pull anywhere) when the problem carries no reference."""
+        cfg = self.config
+        if cfg.path_weight <= 0:
+            return np.zeros(0)
+        ref, s_range = problem.reference, problem.reference_s
+        if ref is None or s_range is None:
+            return np.zeros(cfg.window_cells**2)
+        s0, s1 = s_range
+        inner = (ref.s > s0) & (ref.s < s1)
+        ends = np.stack([np.interp([s0, s1], ref.s, ref.xy[:, 0]), np.interp([s0, s1], ref.s, ref.xy[:, 1])], axis=1)
+        xy = np.vstack([ends[:1], ref.xy[inner], ends[1:]])
+        return path_offset_values(xy, window, cfg.path_cap_m)  # [m]
 
     def _reachable_speed(self, problem: TranscriptionProblem) -> float:
         """The goal speed, clamped to what the acceleration bounds reach from the start's speed
@@ -520,7 +548,8 @@ class DirectTranscription:
         return w
 
     def _bounds(self, x_goal: NDArray[np.float64], v_max: float, lo_xy: NDArray[np.float64],
-                hi_xy: NDArray[np.float64], h: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                hi_xy: NDArray[np.float64], h: float, *, free_speed: bool = False
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         cfg, veh = self.config, self.vehicle
         tol = np.asarray(cfg.final_tolerance)
         lo_state = np.array([lo_xy[0] + h, lo_xy[1] + h, veh.v_min, -np.inf, veh.delta_min, cfg.dt_min_s])
@@ -538,7 +567,7 @@ class DirectTranscription:
         goal[2] = np.clip(goal[2], veh.v_min, v_max)
         goal[4] = np.clip(goal[4], veh.delta_min, veh.delta_max)
         last = slices[-1]
-        for i in (0, 1, 2, 4):
+        for i in (0, 1, 4) if free_speed else (0, 1, 2, 4):
             lbx[last.start + i] = max(lbx[last.start + i], goal[i] - tol[i])
             ubx[last.start + i] = min(ubx[last.start + i], goal[i] + tol[i])
         # Knot 0 is pinned by an equality constraint; widen its box so it never conflicts.

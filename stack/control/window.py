@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from stack.core import ConfigError, DistanceField
 
@@ -81,3 +82,43 @@ def _sliced(field: DistanceField, centre: NDArray[np.float64], cells: int,
     values[np.ix_(ri, ci)] = field.distance_m[np.ix_(rows[ri], cols[ci])]
     origin = o + (c0 + 0.5) * res
     return ClearanceWindow(values, origin, stride * res)
+
+
+
+def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, cap_m: float) -> NDArray[np.float64]:
+    """The signed offset of each window sample from the polyline ``path_xy``, clipped to
+    [-cap, cap] [m] (left of the path positive), in the interpolant's order: the DT's
+    path-offset term (TranscriptionConfig.path_weight) squares it.
+
+    Signed, not the distance itself: the square of a bilinear interpolant has the Gauss-Newton
+    curvature 2 grad grad^T, whereas an interpolated squared distance is piecewise linear, has no
+    curvature for the solver, and ran most solves into the iteration limit. The polyline is
+    resampled every h / 4 and each sample takes its nearest resampled point and that point's
+    tangent (error at most h / 8). Clipped, so that far from the path (a detour around a newly
+    seen obstacle) the term is flat and leaves the answer to the clearance constraints.
+    """
+    pts = np.asarray(path_xy, dtype=np.float64)
+    cells, h = window.cells, window.spacing_m
+    if len(pts) < 2:
+        return np.zeros(cells * cells)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0.0:
+        return np.zeros(cells * cells)
+    # Extended straight past both ends by the window's span: else the nearest point ahead of the
+    # horizon point is the end itself, and the side flips across the tangent line exactly where
+    # the last knot lies.
+    ext = h * (cells - 1)
+    s = np.concatenate([[-ext], s, [s[-1] + ext]])
+    pts = np.vstack([pts[0] - ext * (pts[1] - pts[0]) / max(seg[0], 1e-9), pts,
+                     pts[-1] + ext * (pts[-1] - pts[-2]) / max(seg[-1], 1e-9)])
+    dense = np.linspace(s[0], s[-1], max(2, math.ceil((s[-1] - s[0]) / (0.25 * h)) + 1))
+    pts = np.stack([np.interp(dense, s, pts[:, 0]), np.interp(dense, s, pts[:, 1])], axis=1)
+    tangent = np.gradient(pts, axis=0)
+    axis = np.arange(cells) * h
+    gx, gy = np.meshgrid(window.origin_xy[0] + axis, window.origin_xy[1] + axis)  # [j, i] as values_m
+    q = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    e, j = cKDTree(pts).query(q)
+    rel = q - pts[j]
+    side = np.sign(tangent[j, 0] * rel[:, 1] - tangent[j, 1] * rel[:, 0])
+    return np.clip(side * e, -cap_m, cap_m)

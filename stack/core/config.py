@@ -638,6 +638,23 @@ class TranscriptionConfig:
     # into known walls. Known map at 4 m/s, development buildings: 92 -> 117 of 120
     # (docs/deviations.md, docs/results/lateral_accel/).
     lateral_accel_max: float = 5.0
+    # Deviation (0: the paper's cost): J += path_weight * sum_{k>=1} e_k^2, e_k the signed offset
+    # [m] of knot k from the smoothed path the horizon point lies on, clipped to +-path_cap_m.
+    # Why: the path keeps up to RRTConfig.prefer_m from the walls (guide, prune), but the paper's
+    # DT needs only obstacle_radius_m and cut the corners to it: at a drive's closest approach the
+    # car ran a median 0.08 m off its path (real buildings, known map, 3 m/s). Weights 0 / 1 / 3 /
+    # 10 there (docs/results.md): minimum clearance median 0.14 / 0.27 / 0.28 / 0.25 m, DT
+    # failures 4.8 / 5.1 / 7.0 / 12.6 % (with free_goal_arrival; 10 without). [1/m^2]
+    path_weight: float = 1.0
+    path_cap_m: float = 0.5  # beyond this the term is flat: a detour is left to the clearance
+    # Deviation (False: the paper's goal box everywhere): when the horizon point is the trial's
+    # goal, the last knot keeps the position box but may arrive at any speed within the bounds
+    # and any heading within 90 degrees of the path's. Why: the trial ends within
+    # LoopConfig.goal_tolerance_m of the goal whatever the car's heading and speed (the planner
+    # takes no goal heading), yet the path's tangent and v(s) at its end held the car to one
+    # arrival; near the goal 8 % of solves failed against 2.7 % elsewhere (real buildings,
+    # known map, 3 m/s), 38 % of all failures; free, 101 -> 23 of them (docs/results.md).
+    free_goal_arrival: bool = True
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
     # hold_on_failure: a failed cycle keeps following the last feasible trajectory (at most
@@ -652,9 +669,9 @@ class TranscriptionConfig:
 
     def __post_init__(self) -> None:
         _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s",
-                     "clearance_per_speed_s", "lateral_accel_max")
+                     "clearance_per_speed_s", "lateral_accel_max", "path_weight")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
-                  "max_iterations", "window_margin_m")
+                  "max_iterations", "window_margin_m", "path_cap_m")
         _interval(self, "dt_min_s", "dt_max_s")
         if len(self.final_tolerance) != 5:
             raise ConfigError("TranscriptionConfig.final_tolerance needs 5 entries")

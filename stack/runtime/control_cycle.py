@@ -123,7 +123,13 @@ class ControlCycle:
             self._previous_plan = result
         dt_result: TranscriptionResult | None = None
         solves = failures = 0
-        if result.ok and result.horizon is not None and result.path is not None:
+        if self.recovery.active:
+            # A manoeuvre drives (track() follows its arcs, not a trajectory): no DT, whose answer
+            # would go unused, and which from a reversing or askew car fails nearly every time
+            # (real buildings, known map at 3 m/s: 75 of 267 failed solves on successful drives).
+            trajectory = brake_along(state, self._previous_traj, veh, knots=cfg.transcription.knots, t0=t)
+            self._previous_dt = None
+        elif result.ok and result.horizon is not None and result.path is not None:
             v_cap = float(np.clip(v_max, veh.v_min, veh.v_ceiling))
             if result.v_cap_mps is not None:  # the governor: every knot at most its cap at the car
                 v_cap = float(np.clip(result.v_cap_mps, veh.v_min, v_cap))
@@ -206,7 +212,7 @@ class ControlCycle:
         goal = State(float(h.xy[0]), float(h.xy[1]), v_goal, float(h.heading_rad), delta)
         path = result.path
         along = (closest_s(path, state_xy(state)), h.s_m) if path is not None else None
-        return TranscriptionProblem(state, goal, result.field, v_max, t, path, along)
+        return TranscriptionProblem(state, goal, result.field, v_max, t, path, along, at_goal=h.at_goal)
 
     def track(self, active: CycleResult, state: State, t: float, v_max: float) -> DriveCommand:
         """The 50 Hz command along the active cycle's gains, capped at ``v_max``.

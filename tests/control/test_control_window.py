@@ -34,3 +34,19 @@ def test_rotated_field_is_resampled_and_off_field_cells_read_zero():
     np.testing.assert_allclose(win.as_parameter(), rotated.at(sample_points(win)))
     edge = extract_window(base, np.array([[-8.0, -6.0]]), cells=16, margin_m=0.5)
     assert edge.values_m[0, 0] == 0.0 and edge.values_m[-1, -1] > 0.0
+
+
+def test_the_path_offset_is_signed_left_positive_clipped_and_straight_past_the_ends():
+    from stack.control.window import path_offset_values
+
+    win = extract_window(disc_field(None), np.array([[0.0, 0.0], [4.0, 0.0]]), cells=64, margin_m=1.0)
+    path = np.stack([np.linspace(0.0, 4.0, 9), np.zeros(9)], axis=1)  # along +x on y = 0
+    e = path_offset_values(path, win, cap_m=0.5)
+    pts = sample_points(win)
+    h = win.spacing_m
+    beside = np.abs(pts[:, 1]) < 0.45
+    # Beside the path and past both of its ends (the ends are extended along their tangents):
+    # the signed lateral offset, left (+y) positive, to within h / 8 of the resampling.
+    np.testing.assert_allclose(e[beside], pts[beside, 1], atol=h / 8 + 1e-9)
+    assert np.all(e[pts[:, 1] > 0.55] == 0.5) and np.all(e[pts[:, 1] < -0.55] == -0.5)  # clipped
+    assert path_offset_values(path[:1], win, cap_m=0.5).max() == 0.0  # no path: no pull anywhere

@@ -254,3 +254,52 @@ def test_the_lateral_acceleration_bound_holds_at_every_knot_of_a_turn():
     assert np.abs(lateral(held.trajectory)).max() <= bound + 1e-3
     assert np.abs(lateral(free.trajectory)).max() > bound  # the bound is what made the difference
     assert held.trajectory.duration_s > free.trajectory.duration_s
+
+
+def _bump_path(height: float) -> "Path":
+    """A path from (0, 0) to (5, 0) that bulges ``height`` to the left, sampled every ~2.5 cm."""
+    from stack.core import Path
+
+    x = np.linspace(0.0, 5.0, 201)
+    xy = np.stack([x, height * np.sin(math.pi * x / 5.0)], axis=1)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    kappa = height * (math.pi / 5.0) ** 2 * np.sin(math.pi * x / 5.0)  # small-slope curvature
+    v = np.full_like(s, 2.0)
+    return Path(xy, s, kappa, v, s / 2.0)
+
+
+def test_a_path_weight_keeps_the_knots_on_the_path_that_the_paper_cost_cuts_across():
+    path = _bump_path(0.4)  # in open space the paper's cost drives the chord, 0.4 m off it
+    start, goal = State(0.0, 0.0, 2.0, 0.0, 0.0), State(5.0, 0.0, 2.0, 0.0, 0.0)
+    problem = TranscriptionProblem(start, goal, disc_field(None), v_max=3.0, reference=path,
+                                   reference_s=(0.0, float(path.s[-1])))
+
+    def worst_offset(weight: float) -> float:
+        res = DirectTranscription(TranscriptionConfig(path_weight=weight)).solve(problem)
+        assert res.ok
+        check_defects(res.trajectory)
+        xy = res.trajectory.states[:, :2]
+        return float(np.max(np.min(np.hypot(xy[:, None, 0] - path.xy[None, :, 0],
+                                            xy[:, None, 1] - path.xy[None, :, 1]), axis=1)))
+
+    paper, weighted = worst_offset(0.0), worst_offset(3.0)
+    assert paper > 0.25  # the chord
+    assert weighted < 0.5 * paper
+
+
+def test_a_goal_reached_at_the_trials_end_may_arrive_at_any_heading_within_90_degrees():
+    # 1.5 m straight ahead, the path's tangent there 1.2 rad to the left: no trajectory of this
+    # car meets both the position box and that heading, and the trial needs only the position.
+    start, goal = State(0.0, 0.0, 1.5, 0.0, 0.0), State(1.5, 0.0, 1.5, 1.2, 0.0)
+    problem = TranscriptionProblem(start, goal, disc_field(None), v_max=3.0, at_goal=True)
+    boxed = DirectTranscription(TranscriptionConfig(free_goal_arrival=False)).solve(problem)  # the paper's box
+    assert not boxed.ok
+    free = DirectTranscription(TranscriptionConfig(free_goal_arrival=True)).solve(problem)
+    assert free.ok
+    last = free.trajectory.states[-1]
+    assert abs(last[0] - 1.5) <= CFG.final_tolerance[0] + TOL and abs(last[1]) <= CFG.final_tolerance[1] + TOL
+    assert math.cos(last[3] - 1.2) >= -TOL
+    # not at the goal, the same problem keeps the box
+    mid = DirectTranscription(TranscriptionConfig(free_goal_arrival=True)).solve(
+        TranscriptionProblem(start, goal, disc_field(None), v_max=3.0))
+    assert not mid.ok

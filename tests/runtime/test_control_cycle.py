@@ -245,3 +245,24 @@ def test_reset_after_zero_counts_every_manoeuvre_of_the_trial() -> None:
     cycle.recoveries_in_row = 3
     _drive_straight(cycle, 0.0, 20.0, 1.0)
     assert cycle.recoveries_in_row == 3
+
+
+def test_no_dt_is_solved_while_a_manoeuvre_drives() -> None:
+    """track() follows the manoeuvre's arcs, not a trajectory: a solve then would go unused."""
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    state, goal = State(0.0, 0.0, 0.0, 0.0, 0.0), (15.0, 0.0)
+    assert cycle.run(_hall(), state, goal, 3.0, 0.0).dt_solves == 1
+    assert cycle.recovery.start(cycle._recovery_field(state), state, 0.1, (-5.0, 0.0))  # turn round
+    calls: list[object] = []
+    inner = cycle.solver
+
+    class _Counting:
+        def solve(self, problem: object, previous: object = None) -> object:
+            calls.append(problem)
+            return inner.solve(problem, previous)
+
+    cycle.solver = _Counting()
+    during = cycle.run(_hall(), state, goal, 3.0, 0.2)
+    assert cycle.recovery.active
+    assert calls == [] and during.transcription is None and (during.dt_solves, during.dt_failures) == (0, 0)
+    assert during.plan.ok  # the route is still planned, for when the manoeuvre ends
