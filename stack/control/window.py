@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from stack.core import ConfigError, DistanceField
 
@@ -93,9 +92,9 @@ def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, ca
     Signed, not the distance itself: the square of a bilinear interpolant has the Gauss-Newton
     curvature 2 grad grad^T, whereas an interpolated squared distance is piecewise linear, has no
     curvature for the solver, and ran most solves into the iteration limit. The polyline is
-    resampled every h / 4 and each sample takes its nearest resampled point and that point's
-    tangent (error at most h / 8). Clipped, so that far from the path (a detour around a newly
-    seen obstacle) the term is flat and leaves the answer to the clearance constraints.
+    resampled every window spacing h (chord error ~h^2 kappa / 8, under 3 mm on a smoothed path)
+    and each sample takes its nearest segment. Clipped, so that far from the path (a detour
+    around a newly seen obstacle) the term is flat and leaves the answer to the clearance.
     """
     pts = np.asarray(path_xy, dtype=np.float64)
     cells, h = window.cells, window.spacing_m
@@ -105,20 +104,22 @@ def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, ca
     s = np.concatenate([[0.0], np.cumsum(seg)])
     if s[-1] <= 0.0:
         return np.zeros(cells * cells)
-    # Extended straight past both ends by the window's span: else the nearest point ahead of the
+    even = np.linspace(0.0, s[-1], max(2, math.ceil(s[-1] / h) + 1))
+    pts = np.stack([np.interp(even, s, pts[:, 0]), np.interp(even, s, pts[:, 1])], axis=1)
+    # Extended straight past both ends across the window: else the nearest point ahead of the
     # horizon point is the end itself, and the side flips across the tangent line exactly where
     # the last knot lies.
-    ext = h * (cells - 1)
-    s = np.concatenate([[-ext], s, [s[-1] + ext]])
-    pts = np.vstack([pts[0] - ext * (pts[1] - pts[0]) / max(seg[0], 1e-9), pts,
-                     pts[-1] + ext * (pts[-1] - pts[-2]) / max(seg[-1], 1e-9)])
-    dense = np.linspace(s[0], s[-1], max(2, math.ceil((s[-1] - s[0]) / (0.25 * h)) + 1))
-    pts = np.stack([np.interp(dense, s, pts[:, 0]), np.interp(dense, s, pts[:, 1])], axis=1)
-    tangent = np.gradient(pts, axis=0)
+    ext = 2.0 * h * cells
+    d0, d1 = pts[1] - pts[0], pts[-1] - pts[-2]
+    pts = np.vstack([pts[0] - ext * d0 / np.linalg.norm(d0), pts, pts[-1] + ext * d1 / np.linalg.norm(d1)])
+    a, ab = pts[:-1], np.diff(pts, axis=0)  # (M, 2) segments
     axis = np.arange(cells) * h
     gx, gy = np.meshgrid(window.origin_xy[0] + axis, window.origin_xy[1] + axis)  # [j, i] as values_m
-    q = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    e, j = cKDTree(pts).query(q)
-    rel = q - pts[j]
-    side = np.sign(tangent[j, 0] * rel[:, 1] - tangent[j, 1] * rel[:, 0])
+    qx, qy = gx.ravel()[:, None] - a[:, 0], gy.ravel()[:, None] - a[:, 1]  # (Q, M)
+    t = np.clip((qx * ab[:, 0] + qy * ab[:, 1]) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    ex, ey = qx - t * ab[:, 0], qy - t * ab[:, 1]
+    nearest = np.argmin(ex * ex + ey * ey, axis=1)
+    rows = np.arange(len(nearest))
+    e = np.hypot(ex[rows, nearest], ey[rows, nearest])
+    side = np.sign(ab[nearest, 0] * qy[rows, nearest] - ab[nearest, 1] * qx[rows, nearest])
     return np.clip(side * e, -cap_m, cap_m)
