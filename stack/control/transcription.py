@@ -125,6 +125,10 @@ class TranscriptionProblem:
     # it, at any speed within the bounds and heading within 90 degrees of the path's (a deviation,
     # TranscriptionConfig.free_goal_arrival)
     at_goal: bool = False
+    # the path-offset term (TranscriptionConfig.path_weight) holds only the knots whose guess lies
+    # on ``reference`` up to this arc length [m]: the part of the path through mapped space
+    # (runtime/control_cycle.py); None: all of it
+    reference_seen_s: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -287,6 +291,7 @@ class DirectTranscription:
         p_inv = ca.MX.sym("inv_spacing")
         p_vals = ca.MX.sym("window", cells * cells)
         p_ref = ca.MX.sym("path_offset", cells * cells if cfg.path_weight > 0 else 0)
+        p_kw = ca.MX.sym("path_knots", n - 1 if cfg.path_weight > 0 else 0)  # 1: knot k follows the path
         X = [ca.MX.sym(f"X{k}", NX) for k in range(n)]
         U = [ca.MX.sym(f"U{k}", NU) for k in range(n - 1)]
         Rc = np.diag(cfg.input_weights)
@@ -322,7 +327,7 @@ class DirectTranscription:
                 add(X[0][:5] - p_x0, 0.0, 0.0)
             else:
                 if cfg.path_weight > 0:  # the path-offset term (a deviation, TranscriptionConfig)
-                    cost = cost + cfg.path_weight * lut((X[k][:2] - p_org) * p_inv, p_ref) ** 2
+                    cost = cost + cfg.path_weight * p_kw[k - 1] * lut((X[k][:2] - p_org) * p_inv, p_ref) ** 2
                 d_k = clearance(at_centre(X[k]))
                 add(d_k - per_speed * X[k][2] if per_speed else d_k, r_obs, ca.inf, knot=k)
             if cfg.check_midpoints and 0 < k < n - 1:
@@ -336,7 +341,7 @@ class DirectTranscription:
                 heading_row = len(lbg)
                 add(ca.cos(X[k][3] - p_th), math.cos(cfg.final_tolerance[3]), ca.inf)
         w = ca.vertcat(*[v for k in range(n) for v in ([X[k], U[k]] if k < n - 1 else [X[k]])])
-        p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals, p_ref)
+        p = ca.vertcat(p_x0, p_th, p_org, p_inv, p_vals, p_ref, p_kw)
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
         return _NLP(nlp, np.array(lbg), np.array(ubg), eq, np.array(clearance_rows, dtype=np.intp),
                     np.array(clearance_knots), heading_row)
@@ -429,7 +434,7 @@ class DirectTranscription:
         # where the path runs) enters the barrier's gradient and stalls both solvers.
         cap = cfg.obstacle_radius_m + cfg.field_cap_margin_m + cfg.clearance_per_speed_s * problem.v_max
         params = np.concatenate([x_start, [x_goal[3]], window.origin_xy, [1.0 / window.spacing_m],
-                                 np.minimum(signed_values(window), cap), self._path_offset(problem, window)])
+                                 np.minimum(signed_values(window), cap), *self._path_offset(problem, window, w0)])
         # Bilinear interpolation on the window's spacing h overestimates a convex distance by up
         # to ~h^2 / (8 r) near a point obstacle at r; the bound is raised by that much.
         lbg = self._lbg.copy()
@@ -485,20 +490,29 @@ class DirectTranscription:
             status, self._trajectory(w, problem.t0), iterations, elapsed, float(sol["f"]), message,
             primal=w, multipliers=(np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()))
 
-    def _path_offset(self, problem: TranscriptionProblem, window: ClearanceWindow) -> NDArray[np.float64]:
-        """The path-offset parameter: the reference between the car and the horizon point; flat
-        (no pull anywhere) when the problem carries no reference."""
-        cfg = self.config
+    def _path_offset(self, problem: TranscriptionProblem, window: ClearanceWindow,
+                     w0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The path-offset parameters: the reference's signed offset over the window, and which
+        knots it holds (those whose guess lies on the reference within ``reference_seen_s``);
+        no knot when the problem carries no reference."""
+        cfg, n = self.config, self._n
         if cfg.path_weight <= 0:
-            return np.zeros(0)
+            return np.zeros(0), np.zeros(0)
         ref, s_range = problem.reference, problem.reference_s
         if ref is None or s_range is None:
-            return np.zeros(cfg.window_cells**2)
+            return np.zeros(cfg.window_cells**2), np.zeros(n - 1)
         s0, s1 = s_range
         inner = (ref.s > s0) & (ref.s < s1)
         ends = np.stack([np.interp([s0, s1], ref.s, ref.xy[:, 0]), np.interp([s0, s1], ref.s, ref.xy[:, 1])], axis=1)
         xy = np.vstack([ends[:1], ref.xy[inner], ends[1:]])
-        return path_offset_values(xy, window, cfg.path_cap_m)  # [m]
+        knots = np.array([w0[sl][:2] for sl in self._state_slices()[1:]])
+        if problem.reference_seen_s is None:
+            held = np.ones(n - 1)
+        else:  # the arc length of each knot's nearest path sample
+            gap = np.hypot(knots[:, None, 0] - ref.xy[None, :, 0], knots[:, None, 1] - ref.xy[None, :, 1])
+            nearest = np.argmin(gap, axis=1)
+            held = (ref.s[nearest] <= problem.reference_seen_s).astype(np.float64)
+        return path_offset_values(xy, window, cfg.path_cap_m), held
 
     def _reachable_speed(self, problem: TranscriptionProblem) -> float:
         """The goal speed, clamped to what the acceleration bounds reach from the start's speed

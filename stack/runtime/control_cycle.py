@@ -31,7 +31,7 @@ from stack.control.recovery import Recovery, free_under_footprint
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
-from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Pose2D, State, Trajectory
+from stack.core import UNKNOWN, DistanceField, DriveCommand, Gains, OccupancyGrid, Path, Pose2D, State, Trajectory
 from stack.core.config import ClearanceConfig, StackConfig
 from stack.planning.clearance import build_clearance, crop_grid
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
@@ -212,7 +212,33 @@ class ControlCycle:
         goal = State(float(h.xy[0]), float(h.xy[1]), v_goal, float(h.heading_rad), delta)
         path = result.path
         along = (closest_s(path, state_xy(state)), h.s_m) if path is not None else None
-        return TranscriptionProblem(state, goal, result.field, v_max, t, path, along, at_goal=h.at_goal)
+        seen = self._mapped_to(path, along[0], h.s_m) if path is not None and along is not None else None
+        return TranscriptionProblem(state, goal, result.field, v_max, t, path, along, at_goal=h.at_goal,
+                                    reference_seen_s=seen)
+
+    def _mapped_to(self, path: Path, s_from: float, s_to: float) -> float | None:
+        """The arc length up to which ``path`` runs through mapped space: every cell within
+        TranscriptionConfig.path_cap_m of it known (free or occupied) on the planning map; None
+        when all of it is, or when the DT does not follow the path. Beyond it the DT does not hold
+        the car to the path: the optimistic path through unknown space is only a guess, and held to
+        it through blind turns, without prediction at 3 m/s, the car met walls seen late on the
+        outside of the turn (real buildings: 7 collisions against 2, path_weight 1 against 0)."""
+        cfg = self.config.transcription
+        grid = self._map
+        if cfg.path_weight <= 0 or grid is None:
+            return None
+        s = np.arange(s_from, s_to + 0.1, 0.1)
+        pts = np.stack([np.interp(s, path.s, path.xy[:, 0]), np.interp(s, path.s, path.xy[:, 1])], axis=1)
+        rows, cols = grid.world_to_cell(pts)
+        k = math.ceil(cfg.path_cap_m / grid.resolution)
+        h, w = grid.data.shape
+        for i in range(len(s)):
+            r, c = int(rows[i]), int(cols[i])
+            inside = k <= r < h - k and k <= c < w - k
+            if not inside or (grid.data[r - k:r + k + 1, c - k:c + k + 1] == UNKNOWN).any():
+                return float(s[i])
+        return None
+
 
     def track(self, active: CycleResult, state: State, t: float, v_max: float) -> DriveCommand:
         """The 50 Hz command along the active cycle's gains, capped at ``v_max``.

@@ -9,7 +9,7 @@ import pytest
 from control_fields import centre_xy, disc_field, wall_field
 
 from stack.control import DirectTranscription, SolveStatus, TranscriptionProblem
-from stack.core import State, Trajectory, wrap_angle
+from stack.core import Path, State, Trajectory, wrap_angle
 from stack.core.config import TranscriptionConfig, VehicleConfig
 from stack.vehicle import bicycle
 
@@ -256,10 +256,8 @@ def test_the_lateral_acceleration_bound_holds_at_every_knot_of_a_turn():
     assert held.trajectory.duration_s > free.trajectory.duration_s
 
 
-def _bump_path(height: float) -> "Path":
+def _bump_path(height: float) -> Path:
     """A path from (0, 0) to (5, 0) that bulges ``height`` to the left, sampled every ~2.5 cm."""
-    from stack.core import Path
-
     x = np.linspace(0.0, 5.0, 201)
     xy = np.stack([x, height * np.sin(math.pi * x / 5.0)], axis=1)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
