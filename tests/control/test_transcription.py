@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -283,6 +284,9 @@ def test_a_path_weight_keeps_the_knots_on_the_path_that_the_paper_cost_cuts_acro
     paper, weighted = worst_offset(0.0), worst_offset(3.0)
     assert paper > 0.25  # the chord
     assert weighted < 0.5 * paper
+    # none of the path mapped: no knot is held to it, and the answer is the paper's chord again
+    problem = dataclasses.replace(problem, reference_seen_s=0.0)
+    assert worst_offset(3.0) == pytest.approx(paper, abs=0.02)
 
 
 def test_a_goal_reached_at_the_trials_end_may_arrive_at_any_heading_within_90_degrees():

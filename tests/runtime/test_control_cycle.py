@@ -266,3 +266,23 @@ def test_no_dt_is_solved_while_a_manoeuvre_drives() -> None:
     assert cycle.recovery.active
     assert calls == [] and during.transcription is None and (during.dt_solves, during.dt_failures) == (0, 0)
     assert during.plan.ok  # the route is still planned, for when the manoeuvre ends
+
+
+def test_the_dt_follows_the_path_only_as_far_as_it_runs_through_mapped_space() -> None:
+    """Beyond the first path point with an unknown cell within path_cap_m the path is a guess."""
+    from stack.core import UNKNOWN, Path
+
+    cycle = ControlCycle(StackConfig(), np.random.default_rng(0))
+    hall = _hall()
+    cycle.run(hall, State(0.0, 0.0, 2.0, 0.0, 0.0), (15.0, 0.0), 3.0, 0.0)
+    x = np.linspace(0.0, 10.0, 201)
+    path = Path(np.stack([x, np.zeros_like(x)], axis=1), x.copy(), np.zeros_like(x), np.full_like(x, 2.0), x / 2.0)
+    assert cycle._mapped_to(path, 0.0, 10.0) is None  # all mapped
+    data = hall.data.copy()
+    r, c = hall.world_to_cell(np.array([[6.0, 0.4]]))
+    data[r[0]:r[0] + 20, c[0]:c[0] + 20] = UNKNOWN  # unknown from 0.4 m left of the path, 6 <= x <= 7 m
+    cycle._map = hall.with_data(data)
+    cap = cycle.config.transcription.path_cap_m
+    seen = cycle._mapped_to(path, 0.0, 10.0)
+    assert seen is not None and 6.0 - cap - 0.15 <= seen <= 6.0  # where the patch comes within the cap
+    assert cycle._mapped_to(path, 0.0, 5.0) is None  # the horizon ends before it
