@@ -7,7 +7,11 @@ over each interval, one dt, minimising  J = sum_k u_k' R_c u_k + dt  subject to
     x_0 = x(now),  |x_{N-1} - x_goal| <= delta_f componentwise (heading: cos(th - th_g) >= cos tol)
     u, v in [v_min, v_max], delta, dt within their bounds,  d(x_k, y_k) >= r_obs (k >= 1)
 
-(with ``clearance_per_speed_s`` = c > 0, a deviation: d(x_k, y_k) >= r_obs + c v_k, README)
+(with ``clearance_per_speed_s`` = c > 0, a deviation: d(x_k, y_k) >= r_obs + c v_k, README).
+Deviations on by default (README, docs/deviations.md): J also holds the knots to the smoothed path
+where it runs through mapped space, + path_weight * sum_k e_k^2 with e_k the knot's signed offset
+from it (a second window parameter, window.py ``path_offset_values``); and when the horizon point
+is the trial's goal the last knot keeps only the position box, with a heading within 90 degrees.
 
 RK4, not Hermite-Simpson: the inputs are piecewise constant (the tracker holds u between
 knots, Trajectory stores N-1 inputs), which is what an RK4 step integrates exactly to 4th order;

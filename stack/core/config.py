@@ -647,6 +647,9 @@ class TranscriptionConfig:
     # failures 4.8 / 5.1 / 7.0 / 12.6 % (with free_goal_arrival; 10 without). [1/m^2]
     path_weight: float = 1.0
     path_cap_m: float = 0.5  # beyond this the term is flat: a detour is left to the clearance
+    # hold only the knots on the part of the path through mapped space, every cell within
+    # path_cap_m known (ControlCycle._mapped_to); False: every knot, through unknown space too
+    path_mapped_only: bool = True
     # Deviation (False: the paper's goal box everywhere): when the horizon point is the trial's
     # goal, the last knot keeps the position box but may arrive at any speed within the bounds
     # and any heading within 90 degrees of the path's. Why: the trial ends within

@@ -126,7 +126,8 @@ class ControlCycle:
         if self.recovery.active:
             # A manoeuvre drives (track() follows its arcs, not a trajectory): no DT, whose answer
             # would go unused, and which from a reversing or askew car fails nearly every time
-            # (real buildings, known map at 3 m/s: 75 of 267 failed solves on successful drives).
+            # (real buildings, known map at 3 m/s: up to 75 of 267 failed solves on successful
+            # drives came between a manoeuvre's start and the next successful cycle).
             trajectory = brake_along(state, self._previous_traj, veh, knots=cfg.transcription.knots, t0=t)
             self._previous_dt = None
         elif result.ok and result.horizon is not None and result.path is not None:
@@ -222,10 +223,11 @@ class ControlCycle:
         when all of it is, or when the DT does not follow the path. Beyond it the DT does not hold
         the car to the path: the optimistic path through unknown space is only a guess, and held to
         it through blind turns, without prediction at 3 m/s, the car met walls seen late on the
-        outside of the turn (real buildings: 7 collisions against 2, path_weight 1 against 0)."""
+        outside of the turn (development buildings: 7 collisions with every knot held, 2 with
+        mapped space only; docs/results.md)."""
         cfg = self.config.transcription
         grid = self._map
-        if cfg.path_weight <= 0 or grid is None:
+        if cfg.path_weight <= 0 or not cfg.path_mapped_only or grid is None:
             return None
         s = np.arange(s_from, s_to + 0.1, 0.1)
         pts = np.stack([np.interp(s, path.s, path.xy[:, 0]), np.interp(s, path.s, path.xy[:, 1])], axis=1)
@@ -238,7 +240,6 @@ class ControlCycle:
             if not inside or (grid.data[r - k:r + k + 1, c - k:c + k + 1] == UNKNOWN).any():
                 return float(s[i])
         return None
-
 
     def track(self, active: CycleResult, state: State, t: float, v_max: float) -> DriveCommand:
         """The 50 Hz command along the active cycle's gains, capped at ``v_max``.

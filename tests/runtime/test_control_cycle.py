@@ -286,3 +286,7 @@ def test_the_dt_follows_the_path_only_as_far_as_it_runs_through_mapped_space() -
     seen = cycle._mapped_to(path, 0.0, 10.0)
     assert seen is not None and 6.0 - cap - 0.15 <= seen <= 6.0  # where the patch comes within the cap
     assert cycle._mapped_to(path, 0.0, 5.0) is None  # the horizon ends before it
+    every = dataclasses.replace(cycle.config, transcription=dataclasses.replace(
+        cycle.config.transcription, path_mapped_only=False))
+    cycle.config = every
+    assert cycle._mapped_to(path, 0.0, 10.0) is None  # every knot held, unknown space or not
