@@ -640,7 +640,7 @@ class TranscriptionConfig:
     lateral_accel_max: float = 5.0
     # Deviation (0: the paper's cost): J += path_weight * sum_{k>=1} e_k^2, e_k the signed offset
     # [m] of knot k from the smoothed path the horizon point lies on, clipped to +-path_cap_m.
-    # Why: the path keeps up to RRTConfig.prefer_m from the walls (guide, prune), but the paper's
+    # Why: the path keeps up to ClearanceConfig.prefer_m from the walls (guide, prune); the paper's
     # DT needs only obstacle_radius_m and cut the corners to it: at a drive's closest approach the
     # car ran a median 0.08 m off its path (real buildings, known map, 3 m/s). Weights 0 / 1 / 3 /
     # 10 there (docs/results.md): minimum clearance median 0.14 / 0.27 / 0.28 / 0.25 m, DT

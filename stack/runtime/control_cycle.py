@@ -222,9 +222,8 @@ class ControlCycle:
         TranscriptionConfig.path_cap_m of it known (free or occupied) on the planning map; None
         when all of it is, or when the DT does not follow the path. Beyond it the DT does not hold
         the car to the path: the optimistic path through unknown space is only a guess, and held to
-        it through blind turns, without prediction at 3 m/s, the car met walls seen late on the
-        outside of the turn (development buildings: 7 collisions with every knot held, 2 with
-        mapped space only; docs/results.md)."""
+        it through blind turns without prediction at 3 m/s the car hit walls (development
+        buildings: 7 collisions with every knot held, 2 with mapped space only; docs/results.md)."""
         cfg = self.config.transcription
         grid = self._map
         if cfg.path_weight <= 0 or not cfg.path_mapped_only or grid is None:
