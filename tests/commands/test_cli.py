@@ -112,13 +112,13 @@ def test_bench_json_file_still_writes_the_file(tmp_path: Path) -> None:
 
 
 def test_a_successful_trial_is_quiet_and_its_json_says_what_ran(tmp_path: Path) -> None:
-    """l_turn:0 at budget latencies has failed DT solves (INFO): without -v they stay off stderr."""
-    argv = ("trial", "--world", "l_turn:0", "--seed", "0", "--latency", "budget", "--json", "--home", str(tmp_path))
+    """l_turn:10000 at budget latencies has failed DT solves (INFO): without -v they stay off stderr."""
+    argv = ("trial", "--world", "l_turn:10000", "--seed", "0", "--latency", "budget", "--json", "--home", str(tmp_path))
     quiet = _run(*argv)
     assert quiet.returncode == 0, quiet.stderr
     doc = json.loads(quiet.stdout)
     assert doc["outcome"] == "success"
-    assert {"world": "l_turn:0", "seed": 0, "mission": None, "overrides": {}}.items() <= doc.items()
+    assert {"world": "l_turn:10000", "seed": 0, "mission": None, "overrides": {}}.items() <= doc.items()
     assert doc["model"] == "none" and doc["code_version"]
     assert "INFO" not in quiet.stderr and "DT solve failed" not in quiet.stderr, quiet.stderr
     loud = _run("-v", *argv)
