@@ -83,7 +83,6 @@ def _sliced(field: DistanceField, centre: NDArray[np.float64], cells: int,
     return ClearanceWindow(values, origin, stride * res)
 
 
-
 def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, cap_m: float) -> NDArray[np.float64]:
     """The signed offset of each window sample from the polyline ``path_xy``, clipped to
     [-cap, cap] [m] (left of the path positive), in the interpolant's order: the DT's
