@@ -505,17 +505,18 @@ class DirectTranscription:
         ref, s_range = problem.reference, problem.reference_s
         if ref is None or s_range is None:
             return np.zeros(cfg.window_cells**2), np.zeros(n - 1)
+        if problem.reference_seen_s is None:
+            held = np.ones(n - 1)
+        else:  # the arc length of each knot's nearest path sample
+            knots = np.array([w0[sl][:2] for sl in self._state_slices()[1:]])
+            gap = np.hypot(knots[:, None, 0] - ref.xy[None, :, 0], knots[:, None, 1] - ref.xy[None, :, 1])
+            held = (ref.s[np.argmin(gap, axis=1)] <= problem.reference_seen_s).astype(np.float64)
+        if not held.any():  # the term is 0 whatever the window holds: skip the window (~3-9 ms)
+            return np.zeros(cfg.window_cells**2), held
         s0, s1 = s_range
         inner = (ref.s > s0) & (ref.s < s1)
         ends = np.stack([np.interp([s0, s1], ref.s, ref.xy[:, 0]), np.interp([s0, s1], ref.s, ref.xy[:, 1])], axis=1)
         xy = np.vstack([ends[:1], ref.xy[inner], ends[1:]])
-        knots = np.array([w0[sl][:2] for sl in self._state_slices()[1:]])
-        if problem.reference_seen_s is None:
-            held = np.ones(n - 1)
-        else:  # the arc length of each knot's nearest path sample
-            gap = np.hypot(knots[:, None, 0] - ref.xy[None, :, 0], knots[:, None, 1] - ref.xy[None, :, 1])
-            nearest = np.argmin(gap, axis=1)
-            held = (ref.s[nearest] <= problem.reference_seen_s).astype(np.float64)
         return path_offset_values(xy, window, cfg.path_cap_m), held
 
     def _reachable_speed(self, problem: TranscriptionProblem) -> float:
