@@ -27,11 +27,12 @@ import numpy as np
 
 from stack.control.fallback import brake_along, offset_m
 from stack.control.manoeuvre import plan_manoeuvre
+from stack.control.mapped import mapped_until
 from stack.control.recovery import Recovery, free_under_footprint
 from stack.control.tracker import Tracker
 from stack.control.transcription import DirectTranscription, TranscriptionProblem, TranscriptionResult
 from stack.control.tvlqr import tvlqr
-from stack.core import UNKNOWN, DistanceField, DriveCommand, Gains, OccupancyGrid, Path, Pose2D, State, Trajectory
+from stack.core import DistanceField, DriveCommand, Gains, OccupancyGrid, Path, Pose2D, State, Trajectory
 from stack.core.config import ClearanceConfig, StackConfig
 from stack.planning.clearance import build_clearance, crop_grid
 from stack.planning.horizon import HorizonPoint, closest_s, horizon_point
@@ -218,27 +219,16 @@ class ControlCycle:
                                     reference_seen_s=seen)
 
     def _mapped_to(self, path: Path, s_from: float, s_to: float) -> float | None:
-        """The arc length up to which ``path`` runs through mapped space: every cell within
-        TranscriptionConfig.path_cap_m of it known (free or occupied) on the planning map; None
-        when all of it is, or when the DT does not follow the path. Beyond it the DT does not hold
+        """The arc length up to which ``path`` runs through mapped space: no unknown cell within
+        TranscriptionConfig.path_cap_m in sight on the planning map (control/mapped.py); None when
+        all of it does, or when the DT does not follow the path. Beyond it the DT does not hold
         the car to the path: the optimistic path through unknown space is only a guess, and held to
         it through blind turns without prediction at 3 m/s the car hit walls (development
         buildings: 7 collisions with every knot held, 2 with mapped space only; docs/results.md)."""
         cfg = self.config.transcription
-        grid = self._map
-        if cfg.path_weight <= 0 or not cfg.path_mapped_only or grid is None:
+        if cfg.path_weight <= 0 or not cfg.path_mapped_only or self._map is None:
             return None
-        s = np.arange(s_from, s_to + 0.1, 0.1)
-        pts = np.stack([np.interp(s, path.s, path.xy[:, 0]), np.interp(s, path.s, path.xy[:, 1])], axis=1)
-        rows, cols = grid.world_to_cell(pts)
-        k = math.ceil(cfg.path_cap_m / grid.resolution)
-        h, w = grid.data.shape
-        for i in range(len(s)):
-            r, c = int(rows[i]), int(cols[i])
-            inside = k <= r < h - k and k <= c < w - k
-            if not inside or (grid.data[r - k:r + k + 1, c - k:c + k + 1] == UNKNOWN).any():
-                return float(s[i])
-        return None
+        return mapped_until(self._map, path, s_from, s_to, cfg.path_cap_m)
 
     def track(self, active: CycleResult, state: State, t: float, v_max: float) -> DriveCommand:
         """The 50 Hz command along the active cycle's gains, capped at ``v_max``.
