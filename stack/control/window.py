@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from stack.control.offset_kernel import signed_offsets
 from stack.core import ConfigError, DistanceField
 
 
@@ -92,8 +93,9 @@ def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, ca
     curvature 2 grad grad^T, whereas an interpolated squared distance is piecewise linear, has no
     curvature for the solver, and ran most solves into the iteration limit. The polyline is
     resampled every window spacing h (chord error ~h^2 kappa / 8, under 3 mm on a smoothed path)
-    and each sample takes its nearest segment. Clipped, so that far from the path (a detour
-    around a newly seen obstacle) the term is flat and leaves the answer to the clearance.
+    and each sample takes its nearest segment (control/offset_kernel.py, compiled). Clipped, so
+    that far from the path (a detour around a newly seen obstacle) the term is flat and leaves the
+    answer to the clearance.
     """
     pts = np.asarray(path_xy, dtype=np.float64)
     cells, h = window.cells, window.spacing_m
@@ -114,11 +116,4 @@ def path_offset_values(path_xy: NDArray[np.float64], window: ClearanceWindow, ca
     a, ab = pts[:-1], np.diff(pts, axis=0)  # (M, 2) segments
     axis = np.arange(cells) * h
     gx, gy = np.meshgrid(window.origin_xy[0] + axis, window.origin_xy[1] + axis)  # [j, i] as values_m
-    qx, qy = gx.ravel()[:, None] - a[:, 0], gy.ravel()[:, None] - a[:, 1]  # (Q, M)
-    t = np.clip((qx * ab[:, 0] + qy * ab[:, 1]) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
-    ex, ey = qx - t * ab[:, 0], qy - t * ab[:, 1]
-    nearest = np.argmin(ex * ex + ey * ey, axis=1)
-    rows = np.arange(len(nearest))
-    e = np.hypot(ex[rows, nearest], ey[rows, nearest])
-    side = np.sign(ab[nearest, 0] * qy[rows, nearest] - ab[nearest, 1] * qx[rows, nearest])
-    return np.clip(side * e, -cap_m, cap_m)
+    return signed_offsets(gx.ravel(), gy.ravel(), np.ascontiguousarray(a), np.ascontiguousarray(ab), float(cap_m))

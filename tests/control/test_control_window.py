@@ -50,3 +50,31 @@ def test_the_path_offset_is_signed_left_positive_clipped_and_straight_past_the_e
     np.testing.assert_allclose(e[beside], pts[beside, 1], atol=h / 8 + 1e-9)
     assert np.all(e[pts[:, 1] > 0.55] == 0.5) and np.all(e[pts[:, 1] < -0.55] == -0.5)  # clipped
     assert path_offset_values(path[:1], win, cap_m=0.5).max() == 0.0  # no path: no pull anywhere
+
+
+def _numpy_offsets(gx: np.ndarray, gy: np.ndarray, a: np.ndarray, ab: np.ndarray, cap: float) -> np.ndarray:
+    """The offset as one numpy expression over all (sample, segment) pairs: the reference the
+    compiled kernel must equal bit for bit, so that trials with the path term repeat exactly."""
+    qx, qy = gx[:, None] - a[:, 0], gy[:, None] - a[:, 1]
+    t = np.clip((qx * ab[:, 0] + qy * ab[:, 1]) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    ex, ey = qx - t * ab[:, 0], qy - t * ab[:, 1]
+    nearest = np.argmin(ex * ex + ey * ey, axis=1)
+    rows = np.arange(len(nearest))
+    e = np.hypot(ex[rows, nearest], ey[rows, nearest])
+    side = np.sign(ab[nearest, 0] * qy[rows, nearest] - ab[nearest, 1] * qx[rows, nearest])
+    return np.clip(side * e, -cap, cap)
+
+
+def test_the_compiled_offset_kernel_equals_the_numpy_expression_bit_for_bit():
+    from stack.control.offset_kernel import signed_offsets
+
+    rng = np.random.default_rng(3)
+    for case in range(60):
+        n = int(rng.integers(2, 120))
+        heading = np.cumsum(rng.normal(0.0, 0.2, n))
+        pts = np.cumsum(np.stack([np.cos(heading), np.sin(heading)], axis=1) * 0.15, axis=0)
+        a, ab = pts[:-1], np.diff(pts, axis=0)  # resampled evenly: no segment has zero length
+        gx, gy = rng.uniform(-6, 6, 500), rng.uniform(-6, 6, 500)
+        want = _numpy_offsets(gx, gy, a, ab, 0.5)
+        got = signed_offsets(gx, gy, np.ascontiguousarray(a), np.ascontiguousarray(ab), 0.5)
+        assert np.array_equal(got, want), case
