@@ -166,6 +166,16 @@ class _NLP:
     heading_row: int  # the row of the final heading condition cos(theta - theta_goal) >= cos tol
 
 
+def circle_offsets(vehicle: VehicleConfig, circles: int) -> NDArray[np.float64]:
+    """Where along the car's axis, ahead of the rear axle [m], the DT requires its clearance:
+    the footprint's centre (one circle, the paper), else the centres of ``circles`` equal slices
+    of the footprint. Each circle keeps TranscriptionConfig.obstacle_radius_m, so the footprint
+    keeps that radius less a slice's circumradius: with the default 0.55 x 0.30 m car 0.04 m at
+    a corner for one circle, 0.15 m for two."""
+    slice_m = vehicle.length_m / circles
+    return vehicle.centre_offset_m + slice_m * (np.arange(circles, dtype=np.float64) + 0.5 - 0.5 * circles)
+
+
 def signed_values(window: ClearanceWindow) -> NDArray[np.float64]:
     """The window's values in the interpolant's order, negative inside obstacles.
 
@@ -278,14 +288,15 @@ class DirectTranscription:
         step = ca.Function("step", [xs, us], [ca.vertcat(rk4(xs[:5], us, xs[5]), xs[5])])
         # Clearance is required at the footprint's centre, ``centre`` ahead of the rear axle: the
         # car's circumradius there (~0.31 m) lies inside the 0.35 m obstacle radius, whereas at the
-        # rear axle the front bumper would stick out ~0.47 m.
-        centre = veh.centre_offset_m
+        # rear axle the front bumper would stick out ~0.47 m. With footprint_circles = m > 1 (a
+        # deviation) at the centres of m equal slices of the footprint along its axis instead.
+        offsets = circle_offsets(veh, cfg.footprint_circles)
 
-        def centre_xy(x: ca.SX) -> ca.SX:
-            return ca.vertcat(x[0] + centre * ca.cos(x[3]), x[1] + centre * ca.sin(x[3]))
+        def circle_xy(x: ca.SX) -> list[ca.SX]:
+            return [ca.vertcat(x[0] + a * ca.cos(x[3]), x[1] + a * ca.sin(x[3])) for a in offsets]
 
-        at_centre = ca.Function("at_centre", [xs], [centre_xy(xs)])
-        half = ca.Function("half", [xs, us], [centre_xy(rk4(xs[:5], us, xs[5] / 2))])
+        at_centre = ca.Function("at_centre", [xs], [ca.horzcat(*circle_xy(xs))])
+        half = ca.Function("half", [xs, us], [ca.horzcat(*circle_xy(rk4(xs[:5], us, xs[5] / 2)))])
         grid = [np.arange(cells, dtype=np.float64)] * 2
         lut = ca.interpolant("clearance", "linear", grid)
 
@@ -301,7 +312,8 @@ class DirectTranscription:
         Rc = np.diag(cfg.input_weights)
 
         def clearance(xy: ca.MX) -> ca.MX:
-            return lut((xy - p_org) * p_inv, p_vals)
+            """(m, 1) clearance at the m circle centres, the columns of xy (2, m)."""
+            return ca.vertcat(*[lut((xy[:, i] - p_org) * p_inv, p_vals) for i in range(xy.shape[1])])
 
         g: list[ca.MX] = []
         lbg: list[float] = []
@@ -313,8 +325,8 @@ class DirectTranscription:
         def add(expr: ca.MX, lo: float, hi: float, *, knot: float | None = None) -> None:
             size = expr.numel()
             if knot is not None:
-                clearance_rows.append(len(lbg))
-                clearance_knots.append(knot)
+                clearance_rows.extend(range(len(lbg), len(lbg) + size))
+                clearance_knots.extend([knot] * size)
             g.append(expr)
             lbg.extend([lo] * size)
             ubg.extend([hi] * size)
@@ -452,9 +464,9 @@ class DirectTranscription:
         # start has (deviation from the paper, README). Moving (v >= v_min), a start that close
         # still fails and the car brakes, as before.
         if x_start[2] < veh.v_min:
-            centre = veh.centre_offset_m
-            d0 = float(problem.field.at(np.array([[x_start[0] + centre * math.cos(x_start[3]),
-                                                   x_start[1] + centre * math.sin(x_start[3])]]))[0])
+            a = circle_offsets(veh, cfg.footprint_circles)
+            d0 = float(problem.field.at(np.stack([x_start[0] + a * math.cos(x_start[3]),
+                                                  x_start[1] + a * math.sin(x_start[3])], axis=1)).min())
             if d0 < bound + cfg.clearance_per_speed_s * veh.v_min:
                 early = self._clearance_rows[self._clearance_knots <= cfg.start_relax_knots]
                 lbg[early] = max(d0 - 0.01 - cfg.clearance_per_speed_s * veh.v_min, 0.0)

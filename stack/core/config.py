@@ -658,6 +658,11 @@ class TranscriptionConfig:
     # arrival; near the goal 8 % of solves failed against 2.7 % elsewhere (real buildings,
     # known map, 3 m/s), 38 % of all failures; free, 101 -> 23 of them (docs/results.md).
     free_goal_arrival: bool = True
+    # Deviation, an option (1: the paper, clearance at the footprint's centre): the clearance
+    # constraint holds at the centres of this many equal slices of the footprint along the car's
+    # axis, each keeping obstacle_radius_m (control/transcription.py circle_offsets). One disc of
+    # 0.35 m around the centre leaves the 0.55 x 0.30 m footprint's corners 0.04 m; two, 0.15 m.
+    footprint_circles: int = 1
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
     # hold_on_failure: a failed cycle keeps following the last feasible trajectory (at most
@@ -674,7 +679,7 @@ class TranscriptionConfig:
         _nonnegative(self, "field_cap_margin_m", "start_relax_knots", "hold_cycles", "hold_offset_m", "hold_reserve_s",
                      "clearance_per_speed_s", "lateral_accel_max", "path_weight")
         _positive(self, "knots", "horizon_s", "obstacle_radius_m", "dt_min_s", "dt_max_s",
-                  "max_iterations", "window_margin_m", "path_cap_m")
+                  "max_iterations", "window_margin_m", "path_cap_m", "footprint_circles")
         _interval(self, "dt_min_s", "dt_max_s")
         if len(self.final_tolerance) != 5:
             raise ConfigError("TranscriptionConfig.final_tolerance needs 5 entries")

@@ -305,3 +305,23 @@ def test_a_goal_reached_at_the_trials_end_may_arrive_at_any_heading_within_90_de
     mid = DirectTranscription(TranscriptionConfig(free_goal_arrival=True)).solve(
         TranscriptionProblem(start, goal, disc_field(None), v_max=3.0))
     assert not mid.ok
+
+
+def test_two_footprint_circles_keep_the_radius_at_the_front_of_the_car_where_the_paper_keeps_it_at_the_centre(dt_solver):
+    # A wall from x = 5.6 m and a goal box x in [4.98, 5.18] for the rear axle: the paper's disc
+    # holds up to 5.085 (centre 0.165 m ahead); the front circle (0.3025 m ahead) only up to 4.9475.
+    from stack.control.transcription import circle_offsets
+
+    field = wall_field(5.6, 6.0)
+    start, goal = ahead(0.0, dist=5.08, v=1.0)
+    paper = dt_solver.solve(TranscriptionProblem(start, goal, field, v_max=3.0))
+    assert paper.ok
+    two = DirectTranscription(dataclasses.replace(dt_solver.config, footprint_circles=2))
+    assert not two.solve(TranscriptionProblem(start, goal, field, v_max=3.0)).ok
+    short = State(4.8, 0.0, 1.0, 0.0, 0.0)  # the front circle can stop 0.35 m short of the wall
+    res = two.solve(TranscriptionProblem(start, short, field, v_max=3.0))
+    assert res.ok
+    a = circle_offsets(VEH, 2)
+    s = res.trajectory.states[1:]
+    ends = np.concatenate([s[:, :2] + a[i] * np.stack([np.cos(s[:, 3]), np.sin(s[:, 3])], axis=1) for i in (0, 1)])
+    assert field.at(ends).min() >= CFG.obstacle_radius_m - 1e-3
