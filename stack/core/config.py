@@ -747,6 +747,11 @@ class RecoveryConfig:
     enabled: bool = True
     stopped_speed_mps: float = 0.05  # slower than this counts as standing still
     after_s: float = 0.6  # stood still with failed cycles this long -> manoeuvre
+    # Deviation (False: wait after_s): a cycle planned from standstill that fails starts the
+    # manoeuvre at once. Without prediction at 3 m/s on the development buildings, 251 of 293
+    # waits ended in a manoeuvre after all, and the failed solves from rest while waiting were
+    # 793 of 1,168 failed solves on successful drives (docs/results.md).
+    on_rest_failure: bool = False
     distance_m: float = 0.8  # longest arc [m]
     min_arc_m: float = 0.15  # shortest arc worth making [m]
     speed_mps: float = 0.6  # manoeuvring speed (<= VehicleConfig.v_reverse_max)

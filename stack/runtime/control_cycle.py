@@ -53,6 +53,7 @@ class CycleResult:
     dt_solves: int = 0  # DT solver calls this cycle (the first, and the nearer retry if it failed)
     dt_failures: int = 0  # of those, the ones that did not succeed
     held: bool = False  # a failed cycle: the car keeps following the last feasible trajectory (track)
+    from_rest: bool = False  # planned from standstill (|v| < RecoveryConfig.stopped_speed_mps)
 
     @property
     def ok(self) -> bool:
@@ -99,6 +100,7 @@ class ControlCycle:
         self._driven_m = 0.0  # driven on plans since the last manoeuvre [m]
         self._last_xy: tuple[float, float] | None = None
         self._stuck_since: float | None = None
+        self._rest_trigger: float | None = None  # t0_s of the failed cycle from rest that started a manoeuvre
         self._field: DistanceField | None = None  # clearance of the latest planning map
         self._towards: tuple[float, float] | None = None  # the latest plan's horizon point
         self._route: np.ndarray | None = None  # (N, 2) the latest plan's dense path [m]
@@ -170,7 +172,8 @@ class ControlCycle:
         stage = {"clearance": result.timings.clearance_s, "rrt": result.timings.rrt_s,
                  "smooth": result.timings.prune_s + result.timings.smooth_s + result.timings.velocity_s,
                  "plan": t1 - t0, "dt_solve": t2 - t1, "tvlqr": t3 - t2}
-        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures, held)
+        return CycleResult(t, result, dt_result, trajectory, gains, t3 - t0, stage, solves, failures, held,
+                           from_rest=abs(state.v) < cfg.recovery.stopped_speed_mps)
 
     def _holds(self, state: State, t: float) -> bool:
         """Whether a failed cycle may keep the last feasible trajectory: at most ``hold_cycles``
@@ -267,8 +270,9 @@ class ControlCycle:
         elif self._stuck_since is None:
             self._stuck_since = t
         elif (rec.enabled and self.recoveries_in_row < rec.max_attempts and self._field is not None
-              and t - self._stuck_since >= rec.after_s):
+              and (t - self._stuck_since >= rec.after_s or self._failed_from_rest(active))):
             self._stuck_since = t  # no admissible arc: look again after another after_s
+            self._rest_trigger = active.t0_s
             field = self._recovery_field(state)
             planned = None
             if rec.search and self._route is not None:
@@ -281,6 +285,12 @@ class ControlCycle:
                 if move is not None:
                     return move
         return DriveCommand(0.0, command.steering_rad, brake=True)
+
+    def _failed_from_rest(self, active: CycleResult) -> bool:
+        """The active cycle, planned from standstill, failed, and has not started a manoeuvre yet
+        (RecoveryConfig.on_rest_failure): waiting out after_s rarely ends otherwise."""
+        return (self.config.recovery.on_rest_failure and active.from_rest
+                and active.t0_s != self._rest_trigger)
 
     def _count_driven(self, state: State) -> None:
         """Distance driven on plans since the last manoeuvre; past ``RecoveryConfig.reset_after_m``
