@@ -290,3 +290,26 @@ def test_the_dt_follows_the_path_only_as_far_as_it_runs_through_mapped_space() -
         cycle.config.transcription, path_mapped_only=False))
     cycle.config = every
     assert cycle._mapped_to(path, 0.0, 10.0) is None  # every knot held, unknown space or not
+
+
+def test_a_failed_cycle_from_rest_starts_the_manoeuvre_at_once_with_on_rest_failure() -> None:
+    """Waiting after_s for the next failed cycles rarely ends otherwise (docs/results.md)."""
+    state, goal = State(0.0, 0.0, 0.0, 0.0, 0.0), (15.0, 0.0)
+    started = {}
+    for on in (False, True):
+        base = StackConfig()
+        config = dataclasses.replace(base, recovery=dataclasses.replace(base.recovery, on_rest_failure=on))
+        cycle = ControlCycle(config, np.random.default_rng(0))
+        cycle.solver = _FailingSolver(cycle.solver)
+        active = cycle.run(_hall(), state, goal, 3.0, 0.0)
+        assert not active.ok and active.from_rest
+        t = 0.0
+        while not cycle.recovery.active and t < 1.0:
+            t = round(t + 0.02, 2)
+            cycle.track(active, state, t, 3.0)
+        started[on] = t
+    assert started[True] <= 0.04  # the tick after the stop is seen
+    assert started[False] >= config.recovery.after_s
+    moving = ControlCycle(StackConfig(), np.random.default_rng(0)).run(_hall(), State(0.0, 0.0, 1.0, 0.0, 0.0),
+                                                                       goal, 3.0, 0.0)
+    assert not moving.from_rest
