@@ -747,10 +747,12 @@ class RecoveryConfig:
     enabled: bool = True
     stopped_speed_mps: float = 0.05  # slower than this counts as standing still
     after_s: float = 0.6  # stood still with failed cycles this long -> manoeuvre
-    # Deviation (False: wait after_s): a cycle planned from standstill that fails starts the
-    # manoeuvre at once. Without prediction at 3 m/s on the development buildings, 251 of 293
-    # waits ended in a manoeuvre after all, and the failed solves from rest while waiting were
-    # 793 of 1,168 failed solves on successful drives (docs/results.md).
+    # An option, off (measured worse): a cycle planned from standstill that fails starts the
+    # manoeuvre at once instead of after after_s. Why tried: without prediction at 3 m/s on the
+    # development buildings 251 of 293 waits ended in a manoeuvre after all, and failed solves
+    # from rest were 793 of 1,168 failed solves on successful drives. On: 114 -> 109 of 120 routes
+    # (7 lost, 6 of them recovery_exhausted: more manoeuvres in a row), DT failures 19.1 -> 13.0 %
+    # (docs/results.md, docs/results/rest_failure/).
     on_rest_failure: bool = False
     distance_m: float = 0.8  # longest arc [m]
     min_arc_m: float = 0.15  # shortest arc worth making [m]

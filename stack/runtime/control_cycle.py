@@ -288,7 +288,7 @@ class ControlCycle:
 
     def _failed_from_rest(self, active: CycleResult) -> bool:
         """The active cycle, planned from standstill, failed, and has not started a manoeuvre yet
-        (RecoveryConfig.on_rest_failure): waiting out after_s rarely ends otherwise."""
+        (RecoveryConfig.on_rest_failure, off by default: measured worse, docs/results.md)."""
         return (self.config.recovery.on_rest_failure and active.from_rest
                 and active.t0_s != self._rest_trigger)
 

@@ -293,7 +293,7 @@ def test_the_dt_follows_the_path_only_as_far_as_it_runs_through_mapped_space() -
 
 
 def test_a_failed_cycle_from_rest_starts_the_manoeuvre_at_once_with_on_rest_failure() -> None:
-    """Waiting after_s for the next failed cycles rarely ends otherwise (docs/results.md)."""
+    """An option, off by default (docs/results.md): without it the car waits RecoveryConfig.after_s."""
     state, goal = State(0.0, 0.0, 0.0, 0.0, 0.0), (15.0, 0.0)
     started = {}
     for on in (False, True):
