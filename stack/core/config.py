@@ -658,10 +658,12 @@ class TranscriptionConfig:
     # arrival; near the goal 8 % of solves failed against 2.7 % elsewhere (real buildings,
     # known map, 3 m/s), 38 % of all failures; free, 101 -> 23 of them (docs/results.md).
     free_goal_arrival: bool = True
-    # Deviation, an option (1: the paper, clearance at the footprint's centre): the clearance
-    # constraint holds at the centres of this many equal slices of the footprint along the car's
-    # axis, each keeping obstacle_radius_m (control/transcription.py circle_offsets). One disc of
-    # 0.35 m around the centre leaves the 0.55 x 0.30 m footprint's corners 0.04 m; two, 0.15 m.
+    # An option (1: the paper, clearance at the footprint's centre): the clearance constraint
+    # holds at the centres of this many equal slices of the footprint along the car's axis, each
+    # keeping obstacle_radius_m (control/transcription.py circle_offsets). One disc of 0.35 m
+    # around the centre leaves the 0.55 x 0.30 m footprint's corners 0.04 m; two, 0.15 m. Two,
+    # measured on the development buildings (docs/results.md): known map at 3 m/s the same
+    # median clearance (0.27 m), DT failures 3.9 -> 5.7 %; none at 3 m/s 114 -> 112, 4 collisions.
     footprint_circles: int = 1
     # stopped closer than obstacle_radius_m, the first knots need only the start's clearance
     start_relax_knots: int = 3
