@@ -760,7 +760,7 @@ class RecoveryConfig:
     min_arc_m: float = 0.15  # shortest arc worth making [m]
     speed_mps: float = 0.6  # manoeuvring speed (<= VehicleConfig.v_reverse_max)
     steering_candidates: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.15, 0.3)  # [rad]
-    margin_m: float = 0.05  # least footprint clearance along an arc [m]
+    margin_m: float = 0.05  # least footprint clearance along an arc [m] (0.15: 114 -> 101 of 120, docs/results.md)
     heading_tolerance_rad: float = 0.8  # plan direction this far off the heading -> K-turn
     max_arcs: int = 6  # per manoeuvre
     max_attempts: int = 5  # manoeuvres in a row, without reset_after_m driven between them
