@@ -307,7 +307,7 @@ def test_a_goal_reached_at_the_trials_end_may_arrive_at_any_heading_within_90_de
     assert not mid.ok
 
 
-def test_two_footprint_circles_keep_the_radius_at_the_front_of_the_car_where_the_paper_keeps_it_at_the_centre(dt_solver):
+def test_two_footprint_circles_keep_the_radius_at_the_front_of_the_car_where_the_paper_keeps_the_centre(dt_solver):
     # A wall from x = 5.6 m and a goal box x in [4.98, 5.18] for the rear axle: the paper's disc
     # holds up to 5.085 (centre 0.165 m ahead); the front circle (0.3025 m ahead) only up to 4.9475.
     from stack.control.transcription import circle_offsets
