@@ -288,8 +288,8 @@ class DirectTranscription:
         step = ca.Function("step", [xs, us], [ca.vertcat(rk4(xs[:5], us, xs[5]), xs[5])])
         # Clearance is required at the footprint's centre, ``centre`` ahead of the rear axle: the
         # car's circumradius there (~0.31 m) lies inside the 0.35 m obstacle radius, whereas at the
-        # rear axle the front bumper would stick out ~0.47 m. With footprint_circles = m > 1 (a
-        # deviation) at the centres of m equal slices of the footprint along its axis instead.
+        # rear axle the front bumper would stick out ~0.47 m. With footprint_circles = m > 1 (an
+        # option, off: measured, TranscriptionConfig) at the centres of m slices of the footprint.
         offsets = circle_offsets(veh, cfg.footprint_circles)
 
         def circle_xy(x: ca.SX) -> list[ca.SX]:
