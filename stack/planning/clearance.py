@@ -110,6 +110,12 @@ class ClearanceChecker:
             outside_free=self.outside_free, radius_m=self.radius_m, relax=relax, step_m=self.step_m))
 
     @property
+    def kernel_args(self) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        """The field and packed frame that ``clearance_kernels`` take, for compiled callers
+        (the grid guide's search)."""
+        return self._view, self._kframe
+
+    @property
     def step_m(self) -> float:
         """Spacing of the samples a segment check evaluates [m] (half a cell)."""
         return 0.5 * self.field.resolution

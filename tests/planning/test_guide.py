@@ -103,3 +103,61 @@ def test_the_centred_guide_keeps_to_the_middle_of_a_corridor() -> None:
     # the 1.2 m corridor has 0.55 m at its middle (half a cell off): the plain route grazes the
     # 0.4 m radius at every fold, the centred one keeps nearly all of the room
     assert least[0] < 0.45 < 0.5 < least[1]
+
+
+def _dijkstra_cost(checker: ClearanceChecker, centres: np.ndarray, n_x: int, n_y: int, step: tuple[float, float],
+                   src: int, dst: int, prefer_m: float, weight: float) -> float:
+    """The least route cost by scipy's Dijkstra over the explicit graph of every valid centre
+    (the reference the compiled search must match)."""
+    import scipy.sparse as sp
+    from scipy.sparse import csgraph
+
+    valid = checker.valid_many(centres)
+    clear = checker.clearance_many(centres)
+    rows, cols, costs = [], [], []
+    for u in np.flatnonzero(valid):
+        ur, uc = divmod(int(u), n_x)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                r, c = ur + dr, uc + dc
+                if (dr, dc) == (0, 0) or not (0 <= r < n_y and 0 <= c < n_x) or not valid[r * n_x + c]:
+                    continue
+                cost = float(np.hypot(dr * step[1], dc * step[0]))
+                if weight > 0:
+                    cost *= 1.0 + weight * max(prefer_m - min(clear[u], clear[r * n_x + c]), 0.0) / prefer_m
+                rows.append(int(u))
+                cols.append(r * n_x + c)
+                costs.append(cost)
+    graph = sp.csr_matrix((costs, (rows, cols)), shape=(n_x * n_y, n_x * n_y))
+    return float(csgraph.dijkstra(graph, indices=src)[dst])
+
+
+@pytest.mark.parametrize(("seed", "prefer_m", "weight"), [(0, 0.0, 0.0), (1, 0.6, 3.0), (2, 0.6, 3.0)])
+def test_the_compiled_search_finds_a_least_cost_route(seed: int, prefer_m: float, weight: float) -> None:
+    from stack.planning.guide_kernel import grid_route
+
+    rng = np.random.default_rng(seed)
+    data = np.zeros((60, 80), dtype=np.int8)  # 4 x 3 m, 0.05 m cells, random posts and wall stubs
+    for _ in range(25):
+        r, c = rng.integers(0, 60), rng.integers(0, 80)
+        data[r:r + rng.integers(1, 12), c:c + rng.integers(1, 3)] = OCCUPIED
+    checker = ClearanceChecker(build_clearance(OccupancyGrid(data, RES, Pose2D(1.0, -2.0, 0.3)),
+                                               ClearanceConfig()), 0.15)
+    n_x, n_y, step = 40, 30, (0.1, 0.1)
+    gx, gy = (np.arange(n_x) + 0.5) * step[0], (np.arange(n_y) + 0.5) * step[1]
+    centres = checker.field.origin.transform(np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2))
+    valid = np.flatnonzero(checker.valid_many(centres))
+    src, dst = int(valid[0]), int(valid[-1])  # opposite corners' valid centres
+    route, clear = grid_route(*checker.kernel_args, centres, n_x, n_y, step[0], step[1],
+                              centres[src], np.array(divmod(src, n_x)), centres[dst], np.array(divmod(dst, n_x)),
+                              0.15, prefer_m, weight)
+    best = _dijkstra_cost(checker, centres, n_x, n_y, step, src, dst, prefer_m, weight)
+    assert np.isfinite(best) and route[0] == src and route[-1] == dst
+    assert np.allclose(clear, checker.clearance_many(centres[route]))
+    cost = 0.0
+    for i in range(len(route) - 1):
+        (ur, uc), (vr, vc) = divmod(int(route[i]), n_x), divmod(int(route[i + 1]), n_x)
+        assert max(abs(ur - vr), abs(uc - vc)) == 1 and checker.is_valid(*centres[route[i + 1]])  # 8-connected
+        factor = 1.0 + weight * max(prefer_m - min(clear[i], clear[i + 1]), 0.0) / prefer_m if weight > 0 else 1.0
+        cost += float(np.hypot((ur - vr) * step[1], (uc - vc) * step[0])) * factor
+    assert cost == pytest.approx(best, rel=1e-9)
