@@ -15,6 +15,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from stack.core import OCCUPIED, UNKNOWN, OccupancyGrid, Path
@@ -43,27 +44,43 @@ def _disc(k: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]
     return dr, dc, rays
 
 
+@njit(cache=True, nogil=True)
+def _first_seen_unknown(data: NDArray[np.int8], rows: NDArray[np.intp], cols: NDArray[np.intp], k: int,
+                        dr: NDArray[np.intp], dc: NDArray[np.intp], rays: NDArray[np.intp]) -> int:  # pragma: no cover
+    """The first point (rows[i], cols[i]) whose disc leaves the grid or holds an unknown cell with no
+    occupied cell on its sight line; -1 if none. Stops at that point: the path beyond is not read."""
+    h, w = data.shape
+    for i in range(rows.shape[0]):
+        r, c = rows[i], cols[i]
+        if r < k or r >= h - k or c < k or c >= w - k:
+            return i
+        for p in range(dr.shape[0]):
+            if data[r + dr[p], c + dc[p]] != UNKNOWN:
+                continue
+            blocked = False
+            for j in range(rays.shape[1]):
+                q = rays[p, j]
+                if q < 0:  # the padding after the crossed cells
+                    break
+                if data[r + dr[q], c + dc[q]] == OCCUPIED:
+                    blocked = True
+                    break
+            if not blocked:
+                return i
+    return -1
+
+
 def first_unmapped(grid: OccupancyGrid, xy: NDArray[np.float64], radius_m: float) -> int | None:
     """Index of the first of the (N, 2) points ``xy`` from which an unknown cell within
-    ``radius_m`` is in sight (or whose disc leaves the grid); None when every point is mapped."""
+    ``radius_m`` is in sight (or whose disc leaves the grid); None when every point is mapped.
+    Compiled (numba): a loop that stops at the first such point; the NumPy form read every
+    point's disc, ~3 ms a cycle (docs/bench.md)."""
     k = math.ceil(radius_m / grid.resolution)
     dr, dc, rays = _disc(k)
     rows, cols = grid.world_to_cell(xy)
-    h, w = grid.data.shape
-    inside = (rows >= k) & (rows < h - k) & (cols >= k) & (cols < w - k)
-    bad = np.zeros(len(rows), dtype=bool)
-    bad[~inside] = True
-    ri, ci = rows[inside], cols[inside]
-    values = grid.data[ri[:, None] + dr[None, :], ci[:, None] + dc[None, :]]  # (n, P)
-    point, cell = np.nonzero(values == UNKNOWN)
-    if len(point):
-        occupied = np.concatenate([values == OCCUPIED, np.zeros((len(ri), 1), dtype=bool)], axis=1)
-        blocked = occupied[point[:, None], rays[cell]].any(axis=1)  # index -1: the False column
-        seen = np.zeros(len(ri), dtype=bool)
-        seen[point[~blocked]] = True
-        bad[np.flatnonzero(inside)[seen]] = True
-    hits = np.flatnonzero(bad)
-    return int(hits[0]) if len(hits) else None
+    i = _first_seen_unknown(np.ascontiguousarray(grid.data), np.ascontiguousarray(rows, dtype=np.intp),
+                            np.ascontiguousarray(cols, dtype=np.intp), k, dr, dc, rays)
+    return None if i < 0 else int(i)
 
 
 def mapped_until(grid: OccupancyGrid, path: Path, s_from: float, s_to: float, radius_m: float,

@@ -61,3 +61,47 @@ def test_mapped_until_gives_the_arc_length_where_the_path_leaves_mapped_space() 
     seen = mapped_until(grid, path, 0.0, float(s[-1]), 0.5)
     assert seen is not None and abs(seen - 6.0) < 0.11
     assert mapped_until(grid, path, 0.0, 5.0, 0.5) is None
+
+
+def _first_unmapped_numpy(grid: OccupancyGrid, xy: np.ndarray, radius_m: float) -> int | None:
+    """The vectorised form the compiled loop replaced (every point's disc at once): the reference."""
+    from stack.control.mapped import _disc
+
+    k = int(np.ceil(radius_m / grid.resolution))
+    dr, dc, rays = _disc(k)
+    rows, cols = grid.world_to_cell(xy)
+    h, w = grid.data.shape
+    inside = (rows >= k) & (rows < h - k) & (cols >= k) & (cols < w - k)
+    bad = ~inside
+    ri, ci = rows[inside], cols[inside]
+    values = grid.data[ri[:, None] + dr[None, :], ci[:, None] + dc[None, :]]
+    point, cell = np.nonzero(values == UNKNOWN)
+    if len(point):
+        occupied = np.concatenate([values == OCCUPIED, np.zeros((len(ri), 1), dtype=bool)], axis=1)
+        blocked = occupied[point[:, None], rays[cell]].any(axis=1)
+        seen = np.zeros(len(ri), dtype=bool)
+        seen[point[~blocked]] = True
+        bad[np.flatnonzero(inside)[seen]] = True
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if len(hits) else None
+
+
+def test_the_compiled_test_finds_the_point_the_vectorised_one_does() -> None:
+    rng = np.random.default_rng(0)
+    found = 0
+    for trial in range(60):
+        data = np.full((80, 120), FREE, dtype=np.int8)
+        for _ in range(rng.integers(0, 12)):  # wall stubs, and unknown patches some behind them
+            r, c = rng.integers(0, 80), rng.integers(0, 120)
+            data[r:r + rng.integers(1, 4), c:c + rng.integers(1, 30)] = OCCUPIED
+        for _ in range(rng.integers(0, 3)):
+            r, c = rng.integers(0, 80), rng.integers(0, 120)
+            data[r:r + rng.integers(1, 6), c:c + rng.integers(1, 6)] = UNKNOWN
+        grid = OccupancyGrid(data, 0.05)
+        margin = -0.2 if trial % 10 == 0 else 0.55  # every tenth: points off the grid too
+        xy = rng.uniform([margin, margin], [6.0 - margin, 4.0 - margin], size=(20, 2))
+        radius = float(rng.choice([0.2, 0.35, 0.5]))
+        expected = _first_unmapped_numpy(grid, xy, radius)
+        assert first_unmapped(grid, xy, radius) == expected, trial
+        found += expected is not None
+    assert 10 < found < 60  # both answers occur
