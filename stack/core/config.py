@@ -301,10 +301,17 @@ class DepthFilterConfig:
 
 @dataclass(frozen=True, slots=True)
 class MapperConfig:
-    """Occupancy mapping as RTAB-Map's 2-D grid does it in the paper (~3 Hz, 0.05 m)."""
+    """Occupancy mapping as RTAB-Map's 2-D grid does it in the paper (0.05 m; published with every
+    camera frame here, ~3 Hz in the paper)."""
 
     resolution_m: float = 0.05
-    rate_hz: float = 3.0
+    # How often the simulated mapper publishes the map the planner uses [Hz]. The paper's RTAB-Map
+    # updated at ~3 Hz (3.0 here until measured): without prediction at 3 m/s on the development
+    # buildings every collision was a wall first in the map 0.36-0.38 s before the impact, in a
+    # turn; at the camera's 15 Hz, budget latency 111 -> 115 / 120 with collisions 4 -> 0, measured
+    # latency 114 -> 116 (0 both), generated worlds 31 -> 32 and 28 -> 30 (missions/map_rate15.toml,
+    # docs/results.md); ~13 % more compute. On the car the map comes as often as its mapper sends it.
+    rate_hz: float = 15.0
     obstacle_min_height_m: float = 0.05  # points in this height band are obstacles
     obstacle_max_height_m: float = 0.8
     log_odds_hit: float = 0.85
