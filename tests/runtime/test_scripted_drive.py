@@ -64,7 +64,7 @@ def test_first_publication_does_not_see_the_far_end() -> None:
     res = drive_route(l_corridor(), ROUTE[:2], speed_mps=SPEED, rng=np.random.default_rng(1),
                       keep_snapshots=True)
     first = res.snapshots[0]
-    assert first.stamp_s == pytest.approx(1 / 3, abs=1 / 15)
+    assert first.stamp_s == pytest.approx(1 / MapperConfig().rate_hz, abs=1 / 15)  # the first publication
     rows, cols = np.nonzero(first.grid.data != UNKNOWN)
     xs = first.grid.cell_to_world(rows, cols)[:, 0]
     assert xs.max() <= first.pose_world.x + 0.2 + 3.0 + RANGE_TOLERANCE_M
