@@ -1,6 +1,7 @@
 """The autonomy loop: one loop for the simulated car and the real one (DESIGN.md, 'Pipeline').
 
-Stages and rates as in the paper (Katyal et al., Sec. IV-B-3): maps arrive at ~3 Hz and are
+Stages and rates as in the paper (Katyal et al., Sec. IV-B-3; maps arrive at ~3 Hz there, at the
+mapper's rate here: MapperConfig.rate_hz, 15 Hz in simulation) and are
 predicted on (MapPredictor) into the planning map; every control interval (0.2 s) the
 ControlCycle replans from the latest state on the latest planning map; the tracker follows the
 active TVLQR gains at 50 Hz. A stage's output is used only from the moment the real system would
@@ -267,7 +268,7 @@ class AutonomyLoop(Generic[R]):
         t_plan = t_track = 0.0
         while True:
             t = self.clock.now()
-            # ----- sensing, mapping and prediction (~3 Hz)
+            # ----- sensing, mapping and prediction (at the mapper's rate)
             sighting = self.platform.sense(t)
             if sighting is not None:
                 self.maps.submit(sighting.available_s, functools.partial(self._predict, sighting))

@@ -2,14 +2,14 @@
 
 SimPlatform is the simulator behind the loop's platform seam (stack/runtime/loop.py): the depth
 camera renders the ground truth where the car is, the gradient filter cleans the frame, the
-OccupancyMapper integrates it where odometry believes the camera is and publishes the observed
-map at ~3 Hz; SimVehicle is the car (single-track physics, footprint collision against the
-ground truth). Outcomes that need the truth are judged here: collision, success at the goal,
-footprint clearance. Randomness: the camera draws from ``seed``, odometry from ``seed + 1``, the
-planner from ``seed + 2`` (``simulated_loop``).
+OccupancyMapper integrates it where odometry believes the camera is and publishes the observed map
+at ``MapperConfig.rate_hz`` (15 Hz; the paper's RTAB-Map ~3 Hz); SimVehicle is the car
+(single-track physics, footprint collision against the ground truth). Outcomes that need the truth
+are judged here: collision, success at the goal, footprint clearance. Randomness: the camera draws
+from ``seed``, odometry from ``seed + 1``, the planner from ``seed + 2`` (``simulated_loop``).
 
 SimClock is the loop's timebase: events each on their own clock (physics at ``physics_hz`` >=
-200 Hz, depth frames at the camera rate, maps ~3 Hz, replanning every 0.2 s, tracking 50 Hz); the
+200 Hz, depth frames at the camera rate, maps at the mapper's rate, replanning every 0.2 s, tracking 50 Hz); the
 physics advances to the next event. A stage runs synchronously and its output is used from
 t + its latency: the measured compute time x ``compute_scale``, or a fixed budget
 (``LoopConfig.latency``; DESIGN.md, 'Pipeline': a simulator that hides latency hides the
