@@ -26,6 +26,8 @@ the simplification keeps that clearance (up to ``prefer_m``), as the prune does.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -42,25 +44,24 @@ def guide_path(checker: ClearanceChecker, start_xy: NDArray[np.float64], goal_xy
     extent = np.array([w * f.resolution, h * f.resolution])
     n_x, n_y = max(int(extent[0] / cell_m), 2), max(int(extent[1] / cell_m), 2)
     step_x, step_y = float(extent[0] / n_x), float(extent[1] / n_y)
-    gx = (np.arange(n_x) + 0.5) * step_x
-    gy = (np.arange(n_y) + 0.5) * step_y
-    local = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)  # (n_y * n_x, 2) in the field's frame
-    centres = f.origin.transform(local)
+    o = f.origin
+    lattice = np.array([o.x, o.y, math.cos(o.yaw), math.sin(o.yaw), step_x, step_y])
     ends = np.vstack([np.asarray(start_xy, dtype=np.float64), np.asarray(goal_xy, dtype=np.float64)])
-    near = f.origin.inverse_transform(ends) / np.array([step_x, step_y])  # (col, row), fractional
+    near = o.inverse_transform(ends) / np.array([step_x, step_y])  # (col, row), fractional
     rc = np.stack([np.clip(np.floor(near[:, 1]), 0, n_y - 1), np.clip(np.floor(near[:, 0]), 0, n_x - 1)],
                   axis=1).astype(np.int64)
     centred = prefer_m > checker.radius_m and weight > 0
-    route, route_clear = grid_route(*checker.kernel_args, centres, n_x, n_y, step_x, step_y,
-                                    ends[0], rc[0], ends[1], rc[1], 1.5 * cell_m,
-                                    float(prefer_m) if centred else 0.0, float(weight) if centred else 0.0)
+    route, route_clear = grid_route(*checker.kernel_args, lattice, n_x, n_y, ends[0], rc[0], ends[1], rc[1],
+                                    1.5 * cell_m, float(prefer_m) if centred else 0.0,
+                                    float(weight) if centred else 0.0)
     if len(route) == 0:
         return None
     room = None
     if centred:  # the clearance along the route, start and goal included
         room = np.concatenate([[checker.clearance_at(float(ends[0, 0]), float(ends[0, 1]))], route_clear,
                                [checker.clearance_at(float(ends[1, 0]), float(ends[1, 1]))]])
-    path = _simplify(np.vstack([ends[0], centres[route], ends[1]]), checker, room, prefer_m)
+    pts = o.transform(np.stack([(route % n_x + 0.5) * step_x, (route // n_x + 0.5) * step_y], axis=1))
+    path = _simplify(np.vstack([ends[0], pts, ends[1]]), checker, room, prefer_m)
     for a, b in zip(path[:-1], path[1:], strict=True):
         if not checker.segment_valid(a, b):
             return None

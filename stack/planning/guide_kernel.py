@@ -10,7 +10,9 @@ edge never costs less than its length), so the route costs what Dijkstra's does;
 of equal cost it may pick another one.
 
 Validity and clearance are ``clearance_kernels``' point tests, the arithmetic of
-``ClearanceChecker.valid_many`` / ``clearance_many`` point for point.
+``ClearanceChecker.valid_many`` / ``clearance_many`` point for point. A centre's world position is
+computed where the search reads it (``lattice``: the field's origin x, y, cos and sin of its yaw,
+and the two cell steps), as ``Pose2D.transform`` computes it, so no array of every centre is built.
 """
 
 from __future__ import annotations
@@ -27,11 +29,19 @@ _UNSEEN, _VALID, _INVALID = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def _look(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[np.float64], k: int,
+def centre_xy(lattice: NDArray[np.float64], n_x: int, k: int) -> tuple[float, float]:  # pragma: no cover
+    """World position [m] of centre k (row-major, n_x a row)."""
+    lx = (k % n_x + 0.5) * lattice[4]
+    ly = (k // n_x + 0.5) * lattice[5]
+    return lattice[0] + lattice[2] * lx - lattice[3] * ly, lattice[1] + lattice[3] * lx + lattice[2] * ly
+
+
+@njit(cache=True, nogil=True)
+def _look(d: NDArray[np.float32], f: NDArray[np.float64], lattice: NDArray[np.float64], n_x: int, k: int,
           state: NDArray[np.int8], clear: NDArray[np.float64]) -> bool:  # pragma: no cover - compiled
     """Whether centre k is valid (its clearance cached in ``clear``)."""
     if state[k] == _UNSEEN:
-        x, y = centres[k, 0], centres[k, 1]
+        x, y = centre_xy(lattice, n_x, k)
         c = clearance_point(d, f, x, y)
         clear[k] = c
         state[k] = _VALID if _ok(f, x, y, c) else _INVALID
@@ -39,7 +49,7 @@ def _look(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[np.fl
 
 
 @njit(cache=True, nogil=True)
-def _snap(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[np.float64], n_x: int, n_y: int,
+def _snap(d: NDArray[np.float32], f: NDArray[np.float64], lattice: NDArray[np.float64], n_x: int, n_y: int,
           x: float, y: float, near_r: int, near_c: int, reach_m: float, state: NDArray[np.int8],
           clear: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
     """The flat index of the valid centre nearest (x, y) within ``reach_m`` (the first in flat
@@ -48,8 +58,9 @@ def _snap(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[np.fl
     for r in range(max(near_r - 3, 0), min(near_r + 4, n_y)):
         for c in range(max(near_c - 3, 0), min(near_c + 4, n_x)):
             k = r * n_x + c
-            dist = math.hypot(centres[k, 0] - x, centres[k, 1] - y)
-            if dist <= reach_m and dist < best_d and _look(d, f, centres, k, state, clear):
+            cx, cy = centre_xy(lattice, n_x, k)
+            dist = math.hypot(cx - x, cy - y)
+            if dist <= reach_m and dist < best_d and _look(d, f, lattice, n_x, k, state, clear):
                 best, best_d = k, dist
     return best
 
@@ -90,8 +101,8 @@ def _pop(keys: NDArray[np.float64], nodes: NDArray[np.int64], size: int) -> tupl
 
 
 @njit(cache=True, nogil=True)
-def grid_route(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[np.float64], n_x: int, n_y: int,
-               step_x: float, step_y: float, start: NDArray[np.float64], start_rc: NDArray[np.int64],
+def grid_route(d: NDArray[np.float32], f: NDArray[np.float64], lattice: NDArray[np.float64], n_x: int, n_y: int,
+               start: NDArray[np.float64], start_rc: NDArray[np.int64],
                goal: NDArray[np.float64], goal_rc: NDArray[np.int64], reach_m: float, prefer_m: float,
                weight: float) -> tuple[NDArray[np.int64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """The least-cost route's centre indices (row-major, n_y x n_x) from the valid centre nearest
@@ -103,11 +114,12 @@ def grid_route(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[
     state = np.zeros(n, dtype=np.int8)
     clear = np.zeros(n)
     empty = (np.empty(0, dtype=np.int64), np.empty(0))
-    src = _snap(d, f, centres, n_x, n_y, start[0], start[1], start_rc[0], start_rc[1], reach_m, state, clear)
-    dst = _snap(d, f, centres, n_x, n_y, goal[0], goal[1], goal_rc[0], goal_rc[1], reach_m, state, clear)
+    src = _snap(d, f, lattice, n_x, n_y, start[0], start[1], start_rc[0], start_rc[1], reach_m, state, clear)
+    dst = _snap(d, f, lattice, n_x, n_y, goal[0], goal[1], goal_rc[0], goal_rc[1], reach_m, state, clear)
     if src < 0 or dst < 0:
         return empty
     centred = prefer_m > 0.0 and weight > 0.0
+    step_x, step_y = lattice[4], lattice[5]
     diag = math.hypot(step_y, step_x)
     gr, gc = dst // n_x, dst % n_x
     cost = np.full(n, np.inf)
@@ -131,7 +143,7 @@ def grid_route(d: NDArray[np.float32], f: NDArray[np.float64], centres: NDArray[
                 if (dr == 0 and dc == 0) or r < 0 or r >= n_y or c < 0 or c >= n_x:
                     continue
                 v = r * n_x + c
-                if closed[v] or not _look(d, f, centres, v, state, clear):
+                if closed[v] or not _look(d, f, lattice, n_x, v, state, clear):
                     continue
                 step = math.hypot(dr * step_y, dc * step_x)
                 if centred:

@@ -148,7 +148,9 @@ def test_the_compiled_search_finds_a_least_cost_route(seed: int, prefer_m: float
     centres = checker.field.origin.transform(np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2))
     valid = np.flatnonzero(checker.valid_many(centres))
     src, dst = int(valid[0]), int(valid[-1])  # opposite corners' valid centres
-    route, clear = grid_route(*checker.kernel_args, centres, n_x, n_y, step[0], step[1],
+    o = checker.field.origin
+    lattice = np.array([o.x, o.y, np.cos(o.yaw), np.sin(o.yaw), step[0], step[1]])
+    route, clear = grid_route(*checker.kernel_args, lattice, n_x, n_y,
                               centres[src], np.array(divmod(src, n_x)), centres[dst], np.array(divmod(dst, n_x)),
                               0.15, prefer_m, weight)
     best = _dijkstra_cost(checker, centres, n_x, n_y, step, src, dst, prefer_m, weight)
