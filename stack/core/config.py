@@ -442,9 +442,15 @@ class PredictionConfig:
     # extra input channel (a deviation from the paper's one-hot input, see stack/prediction/unet.py):
     # "none" = the paper; "wall_extension" = the hidden cells the wall-extension baseline fills
     input_prior: str = "none"
+    # The network runs at most this often; a map in between is merged with the latest predicted
+    # window (the same merge), so new observations reach the planner at the mapper's rate while the
+    # network keeps the paper's ~3 Hz (Sec. IV-B-3: a prediction per RTAB-Map map). A deviation
+    # since the map comes at 15 Hz (MapperConfig.rate_hz): predicting every map cost the zero-shot
+    # real-time factor 6.1x -> 3.7x (docs/bench.md); the effect on outcomes is in docs/results.md.
+    rate_hz: float = 3.0
 
     def __post_init__(self) -> None:
-        _positive(self, "width", "occupied_weight", "closing_kernel")
+        _positive(self, "width", "occupied_weight", "closing_kernel", "rate_hz")
         if self.input_prior not in INPUT_PRIORS:
             raise ConfigError(f"PredictionConfig.input_prior must be one of {INPUT_PRIORS}, got {self.input_prior!r}")
         if not 0 <= self.cb_beta < 1:

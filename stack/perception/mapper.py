@@ -52,6 +52,7 @@ from stack.core import (
     Pose2D,
 )
 from stack.core.config import MapperConfig
+from stack.perception.mapper_kernel import project, update
 
 
 def update_log_odds(log_odds: NDArray[np.float32], hits: tuple[NDArray[np.intp], NDArray[np.intp]],
@@ -68,15 +69,6 @@ def update_log_odds(log_odds: NDArray[np.float32], hits: tuple[NDArray[np.intp],
     log_odds[hit_mask] += np.float32(config.log_odds_hit)
     log_odds[miss_mask] += np.float32(config.log_odds_miss)
     np.clip(log_odds, config.log_odds_min, config.log_odds_max, out=log_odds)
-
-
-def _neighbourhood_counts(flat: NDArray[np.intp], shape: tuple[int, ...]) -> NDArray[np.intp]:
-    """(H*W,) number of the points (flat cell indices) in each cell's 3x3 neighbourhood."""
-    h, w = shape
-    counts = np.bincount(flat, minlength=h * w).reshape(h, w)
-    padded = np.pad(counts, 1)
-    near = sum(padded[1 + dr:1 + dr + h, 1 + dc:1 + dc + w] for dr in (-1, 0, 1) for dc in (-1, 0, 1))
-    return np.asarray(near).ravel()
 
 
 def log_odds_to_codes(log_odds: NDArray[np.float32], config: MapperConfig) -> NDArray[np.int8]:
@@ -110,6 +102,9 @@ class OccupancyMapper:
         self._origin = np.array([xmin, ymin], dtype=np.float64)  # world xy of cell (0, 0)'s corner [m]
         shape = (int(math.ceil((ymax - ymin) / res)), int(math.ceil((xmax - xmin) / res)))
         self._log_odds = np.zeros(shape, dtype=np.float32)  # (H, W), row = +y, col = +x
+        # its ROS codes, kept up to date window by window: thresholding the whole grid at each
+        # 15 Hz publish cost 1.3 ms on a 70 x 90 m building
+        self._codes = log_odds_to_codes(self._log_odds, config)
         self._rays: dict[CameraIntrinsics, tuple[NDArray[np.float64], NDArray[np.float64],
                                                  NDArray[np.intp], NDArray[np.intp]]] = {}
         self.frames_integrated = 0
@@ -128,23 +123,14 @@ class OccupancyMapper:
         return float(self._origin[0]), float(self._origin[1])
 
     def integrate(self, frame: DepthFrame) -> None:
-        """Add one (filtered) depth frame to the map."""
+        """Add one (filtered) depth frame to the map (the loops compiled: perception/mapper_kernel.py)."""
         cfg = self.config
         res = cfg.resolution_m
         cam = frame.pose_world
-        pts_cam, column = self._back_project(frame)  # (N, 3) forward, left, up [m]; (N,) image column
-        if pts_cam.shape[0] == 0:
-            return
-        up = pts_cam[:, 2] + frame.height_m
-        obstacle = (up >= cfg.obstacle_min_height_m) & (up <= cfg.obstacle_max_height_m)
-        floor = up < cfg.obstacle_min_height_m
-        fwd_left = pts_cam[:, :2]
-        horiz = np.hypot(fwd_left[:, 0], fwd_left[:, 1])
-        # Bin hits half a cell behind the surface (see the module docstring).
-        push = np.where(obstacle, 0.5 * res / np.maximum(horiz, 1e-9), 0.0)
-        xy = cam.transform(fwd_left * (1.0 + push)[:, None])
-        keep = obstacle | floor
-        xy, obstacle, column, horiz = xy[keep], obstacle[keep], column[keep], horiz[keep]
+        left_n, up_n, vi, ui = self._pixel_rays(frame)
+        xy, obstacle, column, horiz = project(
+            frame.depth_m, left_n, up_n, vi, ui, cfg.range_max_m ** 2, frame.height_m, cfg.obstacle_min_height_m,
+            cfg.obstacle_max_height_m, res, cam.x, cam.y, math.cos(cam.yaw), math.sin(cam.yaw))
         if xy.shape[0] == 0:
             return
         lo = np.minimum(xy.min(axis=0), cam.xy) - res
@@ -153,49 +139,32 @@ class OccupancyMapper:
         # Work in a window around this frame: cheap clamping and masks.
         r0, c0 = np.floor((lo - self._origin)[::-1] / res).astype(np.intp)
         r1, c1 = np.ceil((hi - self._origin)[::-1] / res).astype(np.intp) + 1
+        cam_g = (cam.xy - self._origin) / res - np.array([c0, r0])  # the camera in window cells
         win = self._log_odds[r0:r1, c0:c1]
-        g = (xy - self._origin) / res - np.array([c0, r0])  # window grid coordinates [cells]
-        cells = np.floor(g).astype(np.intp)
-        flat = cells[:, 1] * win.shape[1] + cells[:, 0]
-        hit_flat = flat[obstacle]  # duplicates are fine: update_log_odds updates each cell once
-        if cfg.noise_min_points > 1 and hit_flat.size:
-            hit_flat = hit_flat[_neighbourhood_counts(hit_flat, win.shape)[hit_flat] >= cfg.noise_min_points]
-        floor_flat = flat[~obstacle]
-        order = np.lexsort((horiz, column))  # by column, then distance: the last of a column is farthest
-        last = np.r_[column[order][1:] != column[order][:-1], True]
-        targets = np.unique(flat[order[last]])
-        cam_g = (cam.xy - self._origin) / res - np.array([c0, r0])
-        miss_rows, miss_cols = _trace(cam_g, targets, win.shape[1])
-        # a ray passes the cells of the column's nearer hits; those stay hits (hit wins below)
-        misses = (np.concatenate([miss_rows, floor_flat // win.shape[1]]),
-                  np.concatenate([miss_cols, floor_flat % win.shape[1]]))
-        hits = (hit_flat // win.shape[1], hit_flat % win.shape[1])
-        update_log_odds(win, hits, misses, cfg)
+        update(win, xy, obstacle, column, horiz, float(self._origin[0]), float(self._origin[1]), res, int(c0),
+               int(r0), float(cam_g[0]), float(cam_g[1]), cfg.noise_min_points, cfg.log_odds_hit,
+               cfg.log_odds_miss, cfg.log_odds_min, cfg.log_odds_max)
+        self._codes[r0:r1, c0:c1] = log_odds_to_codes(win, cfg)
         self.frames_integrated += 1
 
     def publish(self, stamp_s: float) -> OccupancyGrid:
         """The current map as ROS codes (-1 / 0 / 100), world-aligned; records ``stamp_s``."""
         self.stamp_s = float(stamp_s)
-        codes = log_odds_to_codes(self._log_odds, self.config)
+        codes = self._codes.copy()
         codes.flags.writeable = False  # OccupancyGrid keeps read-only arrays without a copy
         return OccupancyGrid(codes, self.config.resolution_m, Pose2D(*self.origin_xy, 0.0))
 
-    def _back_project(self, frame: DepthFrame) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-        """(N, 3) forward, left, up-relative-to-camera points of the strided valid pixels [m],
-        and (N,) the image column of each."""
+    def _pixel_rays(self, frame: DepthFrame) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                      NDArray[np.intp], NDArray[np.intp]]:
+        """Of every ``pixel_stride``-th pixel: left / up per metre of depth, row and column (cached
+        per camera)."""
         k = frame.intrinsics
         if k not in self._rays:
             s = self.config.pixel_stride
             vv, uu = np.mgrid[0:k.height:s, 0:k.width:s]
             self._rays[k] = (-(uu.ravel() - k.cx) / k.fx, -(vv.ravel() - k.cy) / k.fy,
                              vv.ravel().astype(np.intp), uu.ravel().astype(np.intp))
-        left_n, up_n, vi, ui = self._rays[k]
-        z = frame.depth_m[vi, ui].astype(np.float64)
-        valid = z > 0
-        z, left_n, up_n, col = z[valid], left_n[valid], up_n[valid], ui[valid]
-        pts = np.stack([z, left_n * z, up_n * z], axis=1)
-        in_range = np.einsum("ij,ij->i", pts, pts) <= self.config.range_max_m ** 2
-        return pts[in_range], col[in_range]
+        return self._rays[k]
 
     def _ensure_covers(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
         """Grow the grid (by margin_m, on the same lattice) so that it covers [lo, hi]."""
@@ -209,23 +178,7 @@ class OccupancyMapper:
         new = np.zeros((h + grow_lo[1] + grow_hi[1], w + grow_lo[0] + grow_hi[0]), dtype=np.float32)
         new[grow_lo[1]:grow_lo[1] + h, grow_lo[0]:grow_lo[0] + w] = self._log_odds
         self._log_odds = new
+        codes = np.full(new.shape, UNKNOWN, dtype=np.int8)
+        codes[grow_lo[1]:grow_lo[1] + h, grow_lo[0]:grow_lo[0] + w] = self._codes
+        self._codes = codes
         self._origin = self._origin - grow_lo * res
-
-
-def _trace(start: NDArray[np.float64], targets_flat: NDArray[np.intp],
-           width: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Cells crossed by the segments from ``start`` (grid coords) to each target cell's centre,
-    the target cell itself excluded; sampled at half-cell steps. Returns (rows, cols)."""
-    if targets_flat.size == 0:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty
-    end = np.stack([targets_flat % width, targets_flat // width], axis=1) + 0.5  # (T, 2) [cells]
-    delta = end - start
-    n = np.maximum(np.ceil(np.hypot(delta[:, 0], delta[:, 1]) / 0.5).astype(np.intp), 1)
-    ray = np.repeat(np.arange(n.size), n)
-    k = np.arange(ray.size) - np.repeat(np.cumsum(n) - n, n)  # 0 .. n_i - 1 within each ray
-    t = (k / n[ray])[:, None]
-    p = np.floor(start + t * delta[ray]).astype(np.intp)
-    rows, cols = p[:, 1], p[:, 0]
-    not_target = rows * width + cols != targets_flat[ray]
-    return rows[not_target], cols[not_target]

@@ -42,6 +42,7 @@ from stack.core import OCCUPIED, UNKNOWN, DriveCommand, OccupancyGrid, Pose2D, S
 from stack.core.config import StackConfig
 from stack.core.interfaces import MapPredictor
 from stack.planning.planner import PlanStatus
+from stack.prediction.postprocess import merge
 from stack.runtime.control_cycle import ControlCycle, CycleResult
 from stack.runtime.latency import LatencyRecorder
 from stack.runtime.outcome import INTERRUPTED_MESSAGE, FailureReason, Outcome, TrialMetrics
@@ -235,6 +236,8 @@ class AutonomyLoop(Generic[R]):
         self._trace: list[tuple[float, float, float]] = []  # (t, x, y) once a second: stuck or slow
         self._estop_logged = False  # the e-stop state the log last recorded (an event at each change)
         self._plan_failing = False  # the latest plan failed (an event when plans start failing)
+        self._window: OccupancyGrid | None = None  # the latest predicted window ...
+        self._window_stamp = -math.inf  # ... and the stamp of the map it was predicted on
 
     def run(self) -> R:
         """Run until an ending; errors of a stage end the trial as error (traceback in the message)."""
@@ -307,9 +310,20 @@ class AutonomyLoop(Generic[R]):
     # ------------------------------------------------------------------ the stages
 
     def _predict(self, sighting: Sighting) -> MapUpdate:
+        """The planning map of a new map: predicted on at most at PredictionConfig.rate_hz; a map in
+        between is merged with the latest predicted window (the predictors' own merge rule). A map
+        from 90 % of the period on is predicted on: a real mapper's stamps jitter, and a 3 Hz map
+        0.33 s after the last must not wait for the next."""
         t0 = time.perf_counter()
-        prediction = self.predictor.predict(sighting.grid, sighting.pose_world)
-        return MapUpdate(sighting.grid, prediction.planning_map, sighting.stamp_s, time.perf_counter() - t0)
+        if (self._window is not None
+                and sighting.stamp_s - self._window_stamp < 0.9 / self.cfg.prediction.rate_hz):
+            planning = merge(sighting.grid, self._window)
+        else:
+            prediction = self.predictor.predict(sighting.grid, sighting.pose_world)
+            planning = prediction.planning_map
+            if prediction.predicted_window is not None:
+                self._window, self._window_stamp = prediction.predicted_window, sighting.stamp_s
+        return MapUpdate(sighting.grid, planning, sighting.stamp_s, time.perf_counter() - t0)
 
     def _replan(self, t: float) -> None:
         """Plan on the latest planning map (none yet: no plan) from the state when the planner starts."""
