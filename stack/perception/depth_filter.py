@@ -32,22 +32,23 @@ import dataclasses
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from stack.core import DepthFrame
 from stack.core.config import DepthFilterConfig
+from stack.perception.nearest_fill import fill_near_valid
 
 
 def gradient_magnitude(depth_m: NDArray[np.float32], ksize: int = 5) -> NDArray[np.float32]:
     """(H, W) Sobel gradient magnitude of a depth image [m per px, Sobel-scaled].
 
-    Invalid (0) pixels are filled from their nearest valid pixel first, so they add no edges.
+    Invalid (0) pixels are filled from their nearest valid pixel first, so they add no edges to
+    valid pixels (the fill reaches only the invalid pixels a valid pixel's kernel reads:
+    perception/nearest_fill.py; the magnitude of an invalid pixel means nothing).
     """
     depth = np.asarray(depth_m, dtype=np.float32)
-    invalid = depth <= 0
-    if invalid.any() and not invalid.all():
-        nearest = ndimage.distance_transform_edt(invalid, return_distances=False, return_indices=True)
-        depth = depth[nearest[0], nearest[1]]
+    valid = depth > 0
+    if valid.any() and not valid.all():
+        depth = fill_near_valid(depth, valid, ksize // 2)
     gx = cv2.Sobel(depth, cv2.CV_32F, 1, 0, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
     gy = cv2.Sobel(depth, cv2.CV_32F, 0, 1, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
     return np.asarray(cv2.magnitude(gx, gy), dtype=np.float32)

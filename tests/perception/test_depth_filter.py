@@ -116,3 +116,68 @@ def test_disparity_domain_keeps_a_grazing_wall_the_depth_domain_drops_and_still_
     assert in_disparity[on_wall].mean() < 0.1  # in disparity the plane's gradient is constant
     depth, ghosts, _ = scene(np.random.default_rng(0))
     assert drop_mask(depth, DepthFilterConfig(domain="disparity"))[ghosts].all()
+
+
+def _scipy_gradient(signal: np.ndarray, ksize: int) -> np.ndarray:
+    """The gradient with every invalid pixel filled by scipy's exact Euclidean transform."""
+    import cv2
+
+    invalid = signal <= 0
+    nearest = ndimage.distance_transform_edt(invalid, return_distances=False, return_indices=True)
+    filled = signal[nearest[0], nearest[1]]
+    gx = cv2.Sobel(filled, cv2.CV_32F, 1, 0, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(filled, cv2.CV_32F, 0, 1, ksize=ksize, borderType=cv2.BORDER_REPLICATE)
+    return np.asarray(cv2.magnitude(gx, gy), dtype=np.float32)
+
+
+@pytest.mark.parametrize("reach", [1, 2, 3])
+def test_the_local_fill_takes_scipys_nearest_valid_pixel(reach: int) -> None:
+    from stack.perception.nearest_fill import fill_near_valid
+
+    rng = np.random.default_rng(reach)
+    compared = 0
+    for _ in range(300):
+        h, w = rng.integers(5, 40, size=2)
+        if rng.random() < 0.5:
+            invalid = rng.random((h, w)) < rng.uniform(0.05, 0.95)
+        else:  # blobs, as no-return regions are
+            invalid = ndimage.gaussian_filter(rng.random((h, w)), rng.uniform(0.5, 3.0)) > rng.uniform(0.3, 0.7)
+        if invalid.all() or not invalid.any():
+            continue
+        signal = rng.random((h, w)).astype(np.float32)
+        nearest = ndimage.distance_transform_edt(invalid, return_distances=False, return_indices=True)
+        near = ndimage.maximum_filter((~invalid).astype(np.uint8), size=2 * reach + 1, mode="constant") > 0
+        out = fill_near_valid(signal, ~invalid, reach)
+        np.testing.assert_array_equal(out[near], signal[nearest[0], nearest[1]][near])
+        np.testing.assert_array_equal(out[~invalid], signal[~invalid])
+        compared += int(np.count_nonzero(near & invalid))
+    assert compared > 1000  # many filled pixels, ties among them
+
+
+@pytest.mark.parametrize("world", ["s_bend:10011", "building_31"])
+@pytest.mark.parametrize("domain", ["depth", "disparity"])
+def test_the_filter_drops_what_scipys_full_fill_drops_on_rendered_frames(world: str, domain: str) -> None:
+    from stack.core.config import StackConfig
+    from stack.runtime.latency import LatencyRecorder
+    from stack.runtime.loop import Controls
+    from stack.runtime.simulated import SimPlatform
+    from stack.world.spec import load_world
+
+    cfg = DepthFilterConfig(domain=domain)
+    platform = SimPlatform(load_world(world), StackConfig(), 0, LatencyRecorder("budget"), Controls())
+    p = platform.vehicle.pose()
+    filled = 0
+    for k in range(8):
+        frame = platform.camera.render(Pose2D(p.x, p.y, p.yaw + 0.8 * k), 0.0, platform.rng)
+        depth = frame.depth_m
+        valid = depth > 0
+        filled += int(0 < valid.sum() < valid.size)  # no-return pixels to fill
+        signal = depth if domain == "depth" else np.where(valid, 1.0 / np.where(valid, depth, 1.0), 0.0)
+        reference = _scipy_gradient(signal.astype(np.float32), cfg.sobel_ksize)
+        # the Sobel outputs at valid pixels are identical; OpenCV's magnitude then moved the last
+        # bit of a few valid pixels with the (unused) values of invalid pixels nearby
+        np.testing.assert_allclose(gradient_magnitude(signal.astype(np.float32), cfg.sobel_ksize)[valid],
+                                   reference[valid], rtol=1e-6, atol=0)
+        threshold = cfg.median_factor * float(np.median(reference[valid]))
+        np.testing.assert_array_equal(drop_mask(depth, cfg), valid & (reference > max(threshold, 1e-6)))
+    assert filled >= 4
