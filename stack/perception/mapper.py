@@ -133,16 +133,11 @@ class OccupancyMapper:
             cfg.obstacle_max_height_m, res, cam.x, cam.y, math.cos(cam.yaw), math.sin(cam.yaw))
         if xy.shape[0] == 0:
             return
-        lo = np.minimum(xy.min(axis=0), cam.xy) - res
-        hi = np.maximum(xy.max(axis=0), cam.xy) + res
-        self._ensure_covers(lo, hi)
-        # Work in a window around this frame: cheap clamping and masks.
-        r0, c0 = np.floor((lo - self._origin)[::-1] / res).astype(np.intp)
-        r1, c1 = np.ceil((hi - self._origin)[::-1] / res).astype(np.intp) + 1
+        r0, r1, c0, c1 = self._frame_window(xy, cam.xy)
         cam_g = (cam.xy - self._origin) / res - np.array([c0, r0])  # the camera in window cells
         win = self._log_odds[r0:r1, c0:c1]
-        update(win, xy, obstacle, column, horiz, float(self._origin[0]), float(self._origin[1]), res, int(c0),
-               int(r0), float(cam_g[0]), float(cam_g[1]), cfg.noise_min_points, cfg.log_odds_hit,
+        update(win, xy, obstacle, column, horiz, float(self._origin[0]), float(self._origin[1]), res, c0,
+               r0, float(cam_g[0]), float(cam_g[1]), cfg.noise_min_points, cfg.log_odds_hit,
                cfg.log_odds_miss, cfg.log_odds_min, cfg.log_odds_max)
         self._codes[r0:r1, c0:c1] = log_odds_to_codes(win, cfg)
         self.frames_integrated += 1
@@ -153,6 +148,17 @@ class OccupancyMapper:
         codes = self._codes.copy()
         codes.flags.writeable = False  # OccupancyGrid keeps read-only arrays without a copy
         return OccupancyGrid(codes, self.config.resolution_m, Pose2D(*self.origin_xy, 0.0))
+
+    def _frame_window(self, xy: NDArray[np.float64], cam_xy: NDArray[np.float64]) -> tuple[int, int, int, int]:
+        """Rows r0:r1 and columns c0:c1 of the cells around a frame's points and the camera (the
+        work is done in this window: cheap clamping and masks), the map grown to cover them."""
+        res = self.config.resolution_m
+        lo = np.minimum(xy.min(axis=0), cam_xy) - res
+        hi = np.maximum(xy.max(axis=0), cam_xy) + res
+        self._ensure_covers(lo, hi)
+        r0, c0 = np.floor((lo - self._origin)[::-1] / res).astype(np.intp)
+        r1, c1 = np.ceil((hi - self._origin)[::-1] / res).astype(np.intp) + 1
+        return int(r0), int(r1), int(c0), int(c1)
 
     def _pixel_rays(self, frame: DepthFrame) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                       NDArray[np.intp], NDArray[np.intp]]:

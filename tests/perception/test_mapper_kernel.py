@@ -75,11 +75,7 @@ class NumpyMapper(OccupancyMapper):
         xy, obstacle, column, horiz = xy[keep], obstacle[keep], column[keep], horiz[keep]
         if xy.shape[0] == 0:
             return
-        lo = np.minimum(xy.min(axis=0), cam.xy) - res
-        hi = np.maximum(xy.max(axis=0), cam.xy) + res
-        self._ensure_covers(lo, hi)
-        r0, c0 = np.floor((lo - self._origin)[::-1] / res).astype(np.intp)
-        r1, c1 = np.ceil((hi - self._origin)[::-1] / res).astype(np.intp) + 1
+        r0, r1, c0, c1 = self._frame_window(xy, cam.xy)
         win = self._log_odds[r0:r1, c0:c1]
         g = (xy - self._origin) / res - np.array([c0, r0])
         cells = np.floor(g).astype(np.intp)
