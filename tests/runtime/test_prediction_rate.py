@@ -19,7 +19,7 @@ from stack.world.spec import load_world
 
 
 class _Counting:
-    """The oracle, recording the stamp-free inputs it was asked about and the windows it gave."""
+    """The oracle, recording each map it predicted on and the window it gave."""
 
     def __init__(self, inner: object) -> None:
         self.inner, self.calls = inner, []  # type: ignore[var-annotated]
