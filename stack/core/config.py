@@ -310,9 +310,9 @@ class MapperConfig:
     # buildings every collision was a wall first in the map 0.36-0.38 s before the impact, in a
     # turn; at the camera's 15 Hz, budget latency 111 -> 115 / 120 with collisions 4 -> 0, measured
     # latency 114 -> 116 (0 both), generated worlds 31 -> 32 and 28 -> 30 (missions/map_rate15.toml,
-    # docs/results.md); ~13 % more compute without prediction. The predictor runs on every map (5x as
-    # often): one slower than the map period (the paper's full-width network) wants 3.0. On the car
-    # the map comes as often as its mapper sends it.
+    # docs/results.md); ~13 % more compute without prediction. The network runs at most at
+    # PredictionConfig.rate_hz, the maps between merged with its latest window. On the car the map
+    # comes as often as its mapper sends it.
     rate_hz: float = 15.0
     obstacle_min_height_m: float = 0.05  # points in this height band are obstacles
     obstacle_max_height_m: float = 0.8

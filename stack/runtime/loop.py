@@ -1,8 +1,8 @@
 """The autonomy loop: one loop for the simulated car and the real one (DESIGN.md, 'Pipeline').
 
 Stages and rates as in the paper (Katyal et al., Sec. IV-B-3; maps arrive at ~3 Hz there, at the
-mapper's rate here: MapperConfig.rate_hz, 15 Hz in simulation) and are
-predicted on (MapPredictor) into the planning map; every control interval (0.2 s) the
+mapper's rate here: MapperConfig.rate_hz, 15 Hz in simulation) and are predicted on (MapPredictor,
+at most at PredictionConfig.rate_hz) into the planning map; every control interval (0.2 s) the
 ControlCycle replans from the latest state on the latest planning map; the tracker follows the
 active TVLQR gains at 50 Hz. A stage's output is used only from the moment the real system would
 have it: hiding that latency would hide the paper's effect (at 4 m/s the car moves 0.8 m per
