@@ -60,6 +60,8 @@ def update_log_odds(log_odds: NDArray[np.float32], hits: tuple[NDArray[np.intp],
     """One frame's update, in place: each listed cell once, hits win over misses, then clamp.
 
     ``hits`` and ``misses`` are (rows, cols) index arrays into ``log_odds`` (duplicates allowed).
+    The rule as array operations, for callers with their own hits and misses; ``integrate`` applies
+    it inside the compiled ``mapper_kernel.update``, which the tests hold against this form.
     """
     hit_mask = np.zeros(log_odds.shape, dtype=bool)
     hit_mask[hits] = True
