@@ -33,6 +33,11 @@ from stack.core.config import TrackerConfig, TVLQRConfig, VehicleConfig
 from stack.vehicle import bicycle
 
 
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """np.clip for one number (NaN stays NaN), without its ~5 us of dispatch at 50 Hz."""
+    return min(max(x, lo), hi)
+
+
 class Tracker:
     """Stateful 50 Hz tracker; holds the integrated speed and steering commands."""
 
@@ -65,8 +70,8 @@ class Tracker:
         err[3] = wrap_angle(err[3])
         u = gains.K[j] @ err + u_ref
         veh = self.vehicle
-        return np.array([np.clip(u[0], veh.accel_min, veh.accel_max),
-                         np.clip(u[1], veh.steer_rate_min, veh.steer_rate_max)])
+        return np.array([_clamp(u[0], veh.accel_min, veh.accel_max),
+                         _clamp(u[1], veh.steer_rate_min, veh.steer_rate_max)])
 
     def command(self, gains: Gains | None, state: State, t: float) -> DriveCommand:
         """The drive command for the period starting at t [s] given the measured state."""
@@ -74,14 +79,14 @@ class Tracker:
         u = None if gains is None else self.feedback(gains, state, t)
         if u is None:
             self.reset()
-            steer = float(np.clip(state.delta, veh.delta_min, veh.delta_max))
+            steer = float(_clamp(state.delta, veh.delta_min, veh.delta_max))
             return DriveCommand(0.0, steer, brake=True)
         if (self._speed_cmd is None or self._steer_cmd is None
                 or abs(self._speed_cmd - state.v) > cfg.resync_speed_mps
                 or abs(self._steer_cmd - state.delta) > cfg.resync_steer_rad):
             self._speed_cmd, self._steer_cmd = state.v, state.delta
-        speed = float(np.clip(self._speed_cmd + u[0] * self.period_s, 0.0, self.v_max))
-        steer = float(np.clip(self._steer_cmd + u[1] * self.period_s, veh.delta_min, veh.delta_max))
+        speed = float(_clamp(self._speed_cmd + u[0] * self.period_s, 0.0, self.v_max))
+        steer = float(_clamp(self._steer_cmd + u[1] * self.period_s, veh.delta_min, veh.delta_max))
         if not (math.isfinite(speed) and math.isfinite(steer)):
             self.reset()
             return DriveCommand(0.0, 0.0, brake=True)

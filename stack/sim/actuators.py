@@ -24,10 +24,45 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
+
+from numba import njit
 
 from stack.core import DriveCommand
 from stack.core.config import SingleTrackConfig, VehicleConfig
 from stack.vehicle.single_track import GRAVITY
+
+
+class ActuatorParams(NamedTuple):
+    """The constants ``actuator_inputs`` needs, as plain floats (compiled code reads them)."""
+
+    delta_min: float  # [rad]
+    delta_max: float
+    steer_rate_min: float  # [rad/s]
+    steer_rate_max: float
+    brake_decel: float  # [m/s^2], positive
+    v_reverse_max: float  # [m/s]
+    v_ceiling: float
+    speed_tau_s: float  # [s]
+    accel_min: float  # [m/s^2]
+    accel_max: float
+
+
+@njit(cache=True, nogil=True)
+def actuator_inputs(a: ActuatorParams, steering_rad: float, speed_mps: float, brake: bool, delta: float,
+                    v_forward: float, dt_s: float) -> tuple[float, float]:
+    """(steer_vel [rad/s], accel [m/s^2]) for the next ``dt_s`` seconds of a command (steering,
+    speed, brake) at steering ``delta`` [rad] and body-x speed ``v_forward`` [m/s]. Non-finite
+    command values count as zero (a stop with the wheels straight)."""
+    target = steering_rad if math.isfinite(steering_rad) else 0.0
+    target = min(max(target, a.delta_min), a.delta_max)
+    steer_vel = min(max((target - delta) / dt_s, a.steer_rate_min), a.steer_rate_max)
+    if brake:
+        return steer_vel, -math.copysign(min(a.brake_decel, abs(v_forward) / dt_s), v_forward)
+    v_cmd = speed_mps if math.isfinite(speed_mps) else 0.0
+    v_cmd = min(max(v_cmd, -a.v_reverse_max), a.v_ceiling)
+    accel = (v_cmd - v_forward) / a.speed_tau_s
+    return steer_vel, min(max(accel, a.accel_min), a.accel_max)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,20 +77,19 @@ class Actuators:
         """Deceleration of a full brake [m/s^2] (positive)."""
         return min(self.single_track.mu * GRAVITY, self.single_track.brake_decel_max)
 
+    @property
+    def params(self) -> ActuatorParams:
+        vc = self.vehicle
+        return ActuatorParams(vc.delta_min, vc.delta_max, vc.steer_rate_min, vc.steer_rate_max, self.brake_decel,
+                              vc.v_reverse_max, vc.v_ceiling, self.single_track.speed_tau_s, vc.accel_min,
+                              vc.accel_max)
+
     def inputs(self, command: DriveCommand, delta: float, v_forward: float,
                dt_s: float) -> tuple[float, float]:
-        """(steer_vel [rad/s], accel [m/s^2]) for the next ``dt_s`` seconds.
+        """(steer_vel [rad/s], accel [m/s^2]) for the next ``dt_s`` seconds (``actuator_inputs``).
 
         ``delta`` is the current steering angle [rad], ``v_forward`` the current body-x speed
-        [m/s]. Non-finite command values count as zero (a stop with the wheels straight).
+        [m/s].
         """
-        vc = self.vehicle
-        target = command.steering_rad if math.isfinite(command.steering_rad) else 0.0
-        target = min(max(target, vc.delta_min), vc.delta_max)
-        steer_vel = min(max((target - delta) / dt_s, vc.steer_rate_min), vc.steer_rate_max)
-        if command.brake:
-            return steer_vel, -math.copysign(min(self.brake_decel, abs(v_forward) / dt_s), v_forward)
-        v_cmd = command.speed_mps if math.isfinite(command.speed_mps) else 0.0
-        v_cmd = min(max(v_cmd, -vc.v_reverse_max), vc.v_ceiling)
-        accel = (v_cmd - v_forward) / self.single_track.speed_tau_s
-        return steer_vel, min(max(accel, vc.accel_min), vc.accel_max)
+        return actuator_inputs(self.params, float(command.steering_rad), float(command.speed_mps),
+                               bool(command.brake), float(delta), float(v_forward), float(dt_s))

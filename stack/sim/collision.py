@@ -31,6 +31,8 @@ from numpy.typing import NDArray
 
 from stack.core import OCCUPIED, UNKNOWN, ConfigError, OccupancyGrid, Pose2D
 from stack.core.config import VehicleConfig
+from stack.sim.footprint_kernel import FootprintGrid, centre_distance, outline_distance
+from stack.sim.footprint_kernel import collides_at as footprint_collides
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +106,6 @@ class CollisionChecker:
         dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         # (H+2, W+2) distance from each padded cell centre to the nearest obstacle centre [m]
         self._dist_m: NDArray[np.float64] = dist.astype(np.float64) * res
-        self._dist_list: list[list[float]] = self._dist_m.tolist()  # scalar lookups, fast path
         self._hmax = grid.height + 1
         self._wmax = grid.width + 1
         o = grid.origin
@@ -116,55 +117,26 @@ class CollisionChecker:
         self._lattice = self.footprint.lattice(spacing)
         self._outline = self.footprint.outline(spacing)
         self._fast_radius_m = self.footprint.circumradius_m + math.sqrt(2.0) * res
-
-    def _grid_coords(self, x: float, y: float, yaw: float, body: NDArray[np.float64]
-                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Continuous padded-grid coordinates (col, row) [cells] of body-frame points."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        wx = (x - self._ox) + c * body[:, 0] - s * body[:, 1]
-        wy = (y - self._oy) + s * body[:, 0] + c * body[:, 1]
-        gx = (self._c * wx + self._s * wy) * self._inv_res + 1.0
-        gy = (-self._s * wx + self._c * wy) * self._inv_res + 1.0
-        return gx, gy
+        self.kernel = FootprintGrid(self._dist_m, self._lattice, self._ox, self._oy, self._c, self._s,
+                                    self._inv_res, self._fast_radius_m, self.footprint.centre_offset_m)
 
     def distance_at(self, x: float, y: float) -> float:
         """Distance from the centre of the cell containing (x, y) to the nearest obstacle
         cell centre [m]; 0 in an obstacle or off the grid."""
-        wx, wy = x - self._ox, y - self._oy
-        col = math.floor((self._c * wx + self._s * wy) * self._inv_res) + 1
-        row = math.floor((-self._s * wx + self._c * wy) * self._inv_res) + 1
-        if not (0 <= row <= self._hmax and 0 <= col <= self._wmax):
-            return 0.0
-        return self._dist_list[row][col]
+        return centre_distance(self.kernel, float(x), float(y))
 
     def collides(self, pose: Pose2D) -> bool:
         """Whether the footprint at the rear-axle ``pose`` overlaps an obstacle."""
         return self.collides_at(pose.x, pose.y, pose.yaw)
 
     def collides_at(self, x: float, y: float, yaw: float) -> bool:
-        """``collides`` for a rear-axle pose given as floats [m, m, rad] (the physics loop's)."""
-        off = self.footprint.centre_offset_m
-        if self.distance_at(x + off * math.cos(yaw), y + off * math.sin(yaw)) > self._fast_radius_m:
-            return False
-        gx, gy = self._grid_coords(x, y, yaw, self._lattice)
-        cols = np.clip(np.floor(gx).astype(np.intp), 0, self._wmax)
-        rows = np.clip(np.floor(gy).astype(np.intp), 0, self._hmax)
-        return bool((self._dist_m[rows, cols] == 0.0).any())
+        """``collides`` for a rear-axle pose given as floats [m, m, rad]."""
+        return footprint_collides(self.kernel, float(x), float(y), float(yaw))
 
     def clearance_m(self, pose: Pose2D) -> float:
         """Distance from the footprint at the rear-axle ``pose`` to the nearest obstacle [m]."""
         if self.collides(pose):
             return 0.0
-        gx, gy = self._grid_coords(pose.x, pose.y, pose.yaw, self._outline)
-        # bilinear between cell centres, which sit at padded coordinates i + 0.5
-        gx -= 0.5
-        gy -= 0.5
-        x0 = np.clip(np.floor(gx).astype(np.intp), 0, self._wmax - 1)
-        y0 = np.clip(np.floor(gy).astype(np.intp), 0, self._hmax - 1)
-        fx = np.clip(gx - x0, 0.0, 1.0)
-        fy = np.clip(gy - y0, 0.0, 1.0)
-        d = self._dist_m
-        top = d[y0, x0] * (1.0 - fx) + d[y0, x0 + 1] * fx
-        bottom = d[y0 + 1, x0] * (1.0 - fx) + d[y0 + 1, x0 + 1] * fx
-        dist = top * (1.0 - fy) + bottom * fy
-        return max(0.0, float(dist.min()) - self._half_cell)
+        dist = outline_distance(self._dist_m, self._outline, pose.x, pose.y, math.cos(pose.yaw), math.sin(pose.yaw),
+                                self._ox, self._oy, self._c, self._s, self._inv_res)
+        return max(0.0, dist - self._half_cell)

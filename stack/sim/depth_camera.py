@@ -43,6 +43,8 @@ from numpy.typing import NDArray
 
 from stack.core import CameraIntrinsics, ConfigError, DepthFrame, OccupancyGrid, Pose2D
 from stack.core.config import DepthCameraConfig
+from stack.sim.depth_kernel import depth_edges, fill_columns, noisy_depth
+from stack.sim.depth_kernel import wall_range as kernel_wall_range
 
 #: Ground-truth codes at or above this value are walls.
 _WALL_CODE = 50
@@ -87,7 +89,6 @@ class DepthCamera:
         self.intrinsics = intrinsics_for(config)
         # Padded by one False cell on every side: clipped indices of rays leaving the grid read it.
         self._walls = np.pad(truth.data >= _WALL_CODE, 1, constant_values=False)
-        self._walls_flat = self._walls.ravel()
         k = self.intrinsics
         u = np.arange(k.width, dtype=np.float64)
         v = np.arange(k.height, dtype=np.float64)
@@ -96,12 +97,12 @@ class DepthCamera:
         self._y_down = (v - k.cy) / k.fy  # (H,) normalised image y, down positive
         with np.errstate(divide="ignore"):
             z_floor = np.where(self._y_down > 0, config.height_m / self._y_down, np.inf)
-        self._z_floor = z_floor[:, None]  # (H, 1) z-depth where each row meets the floor [m]
+        self._z_floor_rows = z_floor  # (H,) z-depth where each row meets the floor [m]
         step = 0.5  # [cells]
         reach_m = _MARCH_OVERSCAN * config.range_m / float(self._cos_bearing.min())
         n = int(math.ceil(reach_m / truth.resolution / step))
         self._t = (np.arange(n, dtype=np.float64) + 0.5) * step  # (K,) sample distances [cells]
-        self._t32 = self._t.astype(np.float32)
+        self._t32 = self._t.astype(np.float32)  # the march's positions are float32, truncated to cells
 
     def pose_of(self, car_pose: Pose2D) -> Pose2D:
         """The camera's world pose for a car pose."""
@@ -109,66 +110,19 @@ class DepthCamera:
 
     def wall_range(self, cam: Pose2D) -> NDArray[np.float64]:
         """(W,) horizontal range from ``cam`` to the first wall along each column's bearing [m];
-        inf where there is none within the marched reach."""
+        inf where there is none within the marched reach (the march: stack/sim/depth_kernel.py)."""
         grid = self.truth
         g = grid.world_to_grid(cam.xy[None, :])[0]  # camera in grid coordinates [cells]
         theta = cam.yaw - grid.origin.yaw + self._bearing  # (W,) in the grid frame
-        dx, dy = np.cos(theta), np.sin(theta)
-        # float32 and truncation for speed: in padded coordinates truncation floors every sample
-        # on the grid, and samples off it land in (or are clipped to) the open padding.
-        t32 = self._t32[None, :]
-        cols = (np.float32(g[0] + 1.0) + dx.astype(np.float32)[:, None] * t32).astype(np.int32)
-        rows = (np.float32(g[1] + 1.0) + dy.astype(np.float32)[:, None] * t32).astype(np.int32)
-        np.clip(cols, 0, grid.width + 1, out=cols)
-        np.clip(rows, 0, grid.height + 1, out=rows)
-        rows *= grid.width + 2
-        rows += cols
-        hit = self._walls_flat[rows]  # (W, K) whether each sample is in a wall
-        first = np.argmax(hit, axis=1)
-        has = hit[np.arange(hit.shape[0]), first]
-        out = np.full(hit.shape[0], np.inf)
-        if not has.any():
-            return out
-        idx = np.flatnonzero(has)
-        k = first[idx]
-        t_prev = np.where(k > 0, self._t[np.maximum(k - 1, 0)], 0.0)  # last free sample [cells]
-        t_enter = self._refine(g, dx[idx], dy[idx], t_prev, self._t[k])
-        out[idx] = t_enter * grid.resolution
-        return out
-
-    def _refine(self, g: NDArray[np.float64], dx: NDArray[np.float64], dy: NDArray[np.float64],
-                t_prev: NDArray[np.float64], t_hit: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Exact ray parameter [cells] where each ray enters its first wall cell in (t_prev, t_hit].
-
-        Half-cell steps cross at most one vertical and one horizontal cell boundary between two
-        samples; the first crossing whose next cell is a wall is the entry (an exact DDA step).
-        """
-        cands = []
-        for o, d in ((g[0], dx), (g[1], dy)):
-            p = o + d * t_prev
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t_b = np.where(d > 0, (np.floor(p) + 1.0 - o) / d,
-                               np.where(d < 0, (np.floor(p) - o) / d, np.inf))
-            cands.append(np.where((t_b > t_prev) & (t_b <= t_hit), t_b, np.inf))
-        first_c, second_c = np.minimum(*cands), np.maximum(*cands)
-        out = np.where(np.isfinite(second_c) & ~self._wall_at(g, dx, dy, first_c), second_c, first_c)
-        return np.where(np.isfinite(out), out, t_prev)
-
-    def _wall_at(self, g: NDArray[np.float64], dx: NDArray[np.float64], dy: NDArray[np.float64],
-                 t: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Whether the cell just after ray parameter ``t`` [cells] is a wall (False for inf)."""
-        tt = np.where(np.isfinite(t), t, 0.0) + 1e-7
-        h, w = self.truth.height, self.truth.width
-        cols = np.clip(np.floor(g[0] + dx * tt).astype(np.intp) + 1, 0, w + 1)
-        rows = np.clip(np.floor(g[1] + dy * tt).astype(np.intp) + 1, 0, h + 1)
-        return self._walls[rows, cols] & np.isfinite(t)
+        # NumPy's cos and sin, not the kernel's: they need not round alike
+        return kernel_wall_range(self._walls, float(g[0]), float(g[1]), np.cos(theta), np.sin(theta), self._t,
+                                 self._t32, grid.resolution)
 
     def ideal_depth(self, cam: Pose2D) -> NDArray[np.float64]:
         """(H, W) noise-free z-depth from camera pose ``cam``, no range limit; inf = no surface."""
-        z_wall = (self.wall_range(cam) * self._cos_bearing)[None, :]  # (1, W)
-        wall_top_ok = self.config.height_m - self._y_down[:, None] * z_wall <= self.config.wall_height_m
-        sees_wall = (z_wall < self._z_floor) & wall_top_ok
-        return np.where(sees_wall, z_wall, np.broadcast_to(self._z_floor, sees_wall.shape))
+        z_wall = self.wall_range(cam) * self._cos_bearing  # (W,)
+        return fill_columns(z_wall, self._y_down, self._z_floor_rows, self.config.height_m,
+                            self.config.wall_height_m)
 
     def render(self, car_pose: Pose2D, stamp_s: float, rng: np.random.Generator) -> DepthFrame:
         """One depth frame from the car at ``car_pose`` (ghosts, noise, range limits applied)."""
@@ -177,12 +131,8 @@ class DepthCamera:
         z = self.ideal_depth(cam)
         if cfg.ghost_prob > 0:
             z = _add_ghosts(z, cfg.ghost_prob, cfg.ghost_jump_ratio, rng)
-        finite = np.isfinite(z)
-        if cfg.noise_std_at_1m > 0:
-            noise = rng.standard_normal(z.shape) * (cfg.noise_std_at_1m * np.where(finite, z, 0.0) ** 2)
-            z = z + noise
-        valid = finite & (z <= cfg.range_m) & (z >= cfg.min_range_m)
-        depth = np.where(valid, z, 0.0).astype(np.float32)
+        normals = rng.standard_normal(z.shape) if cfg.noise_std_at_1m > 0 else np.zeros(z.shape)
+        depth = noisy_depth(z, normals, cfg.noise_std_at_1m, cfg.range_m, cfg.min_range_m)
         return DepthFrame(depth_m=depth, intrinsics=self.intrinsics, pose_world=cam,
                           height_m=cfg.height_m, stamp_s=float(stamp_s))
 
@@ -196,11 +146,7 @@ def _add_ghosts(z: NDArray[np.float64], prob: float, jump_ratio: float,
     random) takes min + w (max - min), w ~ U(0, 1). Only columns can be discontinuous in this
     world (the floor meets every wall), so vertical neighbours never are.
     """
-    a, b = z[:, :-1], z[:, 1:]
-    near, far = np.minimum(a, b), np.maximum(a, b)
-    with np.errstate(invalid="ignore"):
-        edge = np.isfinite(far) & (far - near > jump_ratio * near)
-    rows, cols = np.nonzero(edge)
+    rows, cols, near, far = depth_edges(z, jump_ratio)
     if rows.size == 0:
         return z
     keep = rng.random(rows.size) < prob
@@ -208,6 +154,6 @@ def _add_ghosts(z: NDArray[np.float64], prob: float, jump_ratio: float,
     right = rng.random(rows.size) < 0.5
     w = rng.random(rows.size)
     out = z.copy()
-    lo, hi = near[rows, cols], far[rows, cols]
+    lo, hi = near[keep], far[keep]
     out[rows, cols + right.astype(np.intp)] = lo + w * (hi - lo)
     return out

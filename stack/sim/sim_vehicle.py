@@ -18,15 +18,13 @@ from stack.core import ConfigError, DriveCommand, OccupancyGrid, Pose2D, State
 from stack.core.config import SingleTrackConfig, VehicleConfig
 from stack.sim.actuators import Actuators
 from stack.sim.collision import CollisionChecker, Footprint
+from stack.sim.drive_kernel import drive
 from stack.sim.physics import SingleTrackPhysics
 from stack.vehicle.single_track import (
-    DELTA,
-    SLIP,
     YAW,
     YAW_RATE,
     SingleTrackParams,
     SingleTrackState,
-    V,
     X,
     Y,
     from_state,
@@ -48,6 +46,7 @@ class SimVehicle:
         self.params = SingleTrackParams.from_config(self.single_track, self.vehicle)
         self.physics = SingleTrackPhysics(self.params, physics_hz)
         self.actuators = Actuators(self.vehicle, self.single_track)
+        self._actuator_params = self.actuators.params
         self.collision = CollisionChecker(grid, Footprint.from_config(self.vehicle),
                                           unknown_is_obstacle=unknown_is_obstacle)
         self.reset(pose if pose is not None else Pose2D(0.0, 0.0, 0.0), v)
@@ -87,20 +86,13 @@ class SimVehicle:
         self._debt_s += dt_s
         n = int(self._debt_s / h + 1e-9)
         self._debt_s = max(0.0, self._debt_s - n * h)
-        s = self.physics.state
-        step = self.physics.step
-        inputs = self.actuators.inputs
-        collides = self.collision.collides_at
-        lr = self.params.lr_m
         cmd = self._command
-        for _ in range(n):
-            sv, a = inputs(cmd, s[DELTA], s[V] * math.cos(s[SLIP]), h)
-            step(sv, a)
-            self._steps += 1
-            if self._collision_s is None:
-                yaw = s[YAW]
-                if collides(s[X] - lr * math.cos(yaw), s[Y] - lr * math.sin(yaw), yaw):
-                    self._collision_s = self._steps * h
+        check = self._collision_s is None
+        hit = drive(self.params, self._actuator_params, self.physics.state, n, h, float(cmd.steering_rad),
+                    float(cmd.speed_mps), bool(cmd.brake), self.collision.kernel, check)
+        if check and hit:
+            self._collision_s = (self._steps + hit) * h
+        self._steps += n
         self._time_s = self._steps * h
         return n
 

@@ -42,8 +42,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from stack.core import ConfigError, Pose2D, State
@@ -55,9 +57,9 @@ ST_STATE_DIM = 7
 X, Y, DELTA, V, YAW, YAW_RATE, SLIP = range(ST_STATE_DIM)
 
 
-@dataclass(frozen=True, slots=True)
-class SingleTrackParams:
-    """The constants the single-track right-hand side needs, as plain floats."""
+class SingleTrackParams(NamedTuple):
+    """The constants the single-track right-hand side needs, as plain floats (a named tuple, so
+    that the compiled physics reads it as it is: stack/sim/physics.py)."""
 
     mass_kg: float
     inertia_z: float  # [kg m^2]
@@ -116,6 +118,7 @@ class SingleTrackState:
         return cls(*(float(v) for v in a))
 
 
+@njit(cache=True, nogil=True)
 def constrain_inputs(p: SingleTrackParams, delta: float, v: float, steer_vel: float,
                      accel: float) -> tuple[float, float]:
     """Steering rate within its bounds (zero when pushing past a steering stop) and
@@ -130,14 +133,14 @@ def constrain_inputs(p: SingleTrackParams, delta: float, v: float, steer_vel: fl
     return steer_vel, accel
 
 
+@njit(cache=True, nogil=True)
 def rhs(p: SingleTrackParams, delta: float, v: float, yaw: float, yaw_rate: float, beta: float,
         steer_vel: float, accel: float) -> tuple[float, float, float, float, float, float, float]:
     """The state derivative in the state's order for inputs already within
     ``constrain_inputs``; the position does not enter it.
 
-    This scalar form is what the physics integrator calls (plain floats are several times
-    faster than small numpy arrays; it constrains the inputs once per step, not per stage);
-    ``derivatives`` constrains and wraps it for arrays.
+    This scalar form is what the physics integrator calls (compiled with it; it constrains the
+    inputs once per step, not per stage); ``derivatives`` constrains and wraps it for arrays.
     """
     sv, a = steer_vel, accel
     lf, lr = p.lf_m, p.lr_m
@@ -192,15 +195,17 @@ def derivatives(x: NDArray[np.float64], u: NDArray[np.float64],
     return np.array(rhs(p, x[DELTA], x[V], x[YAW], x[YAW_RATE], x[SLIP], sv, a))
 
 
+@njit(cache=True, nogil=True)
 def kinematic_slip(p: SingleTrackParams, delta: float) -> float:
     """The CoG slip angle of rolling without tyre slip, atan(lr tan(delta) / L) [rad]."""
-    return math.atan(p.lr_m * math.tan(delta) / p.wheelbase_m)
+    return math.atan(p.lr_m * math.tan(delta) / (p.lf_m + p.lr_m))
 
 
+@njit(cache=True, nogil=True)
 def kinematic_projection(p: SingleTrackParams, delta: float, v: float) -> tuple[float, float]:
     """(yaw_rate, slip_beta) of rolling without slip at steering ``delta`` and CoG speed ``v``."""
     beta = kinematic_slip(p, delta)
-    return v * math.cos(beta) * math.tan(delta) / p.wheelbase_m, beta
+    return v * math.cos(beta) * math.tan(delta) / (p.lf_m + p.lr_m), beta
 
 
 def to_state(x: NDArray[np.float64] | SingleTrackState, p: SingleTrackParams) -> State:

@@ -120,3 +120,56 @@ def test_fast_path_agrees_with_the_full_lattice(x: float, y: float, yaw: float) 
     assert CLUTTER.collides(pose) == full
     if CLUTTER.clearance_m(pose) > 0.5 * RES:
         assert not full
+
+
+def _numpy_collides_and_clearance(check: CollisionChecker, pose: Pose2D) -> tuple[bool, float]:
+    """The lattice test and the outline clearance as NumPy array operations (the form before the
+    kernels of stack/sim/footprint_kernel.py), the fast path included."""
+    def grid_coords(body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        wx = (pose.x - check._ox) + c * body[:, 0] - s * body[:, 1]
+        wy = (pose.y - check._oy) + s * body[:, 0] + c * body[:, 1]
+        return ((check._c * wx + check._s * wy) * check._inv_res + 1.0,
+                (-check._s * wx + check._c * wy) * check._inv_res + 1.0)
+
+    off = check.footprint.centre_offset_m
+    hit = False
+    if check.distance_at(pose.x + off * math.cos(pose.yaw), pose.y + off * math.sin(pose.yaw)) <= check._fast_radius_m:
+        gx, gy = grid_coords(check._lattice)
+        cols = np.clip(np.floor(gx).astype(np.intp), 0, check._wmax)
+        rows = np.clip(np.floor(gy).astype(np.intp), 0, check._hmax)
+        hit = bool((check._dist_m[rows, cols] == 0.0).any())
+    if hit:
+        return True, 0.0
+    gx, gy = grid_coords(check._outline)
+    gx -= 0.5
+    gy -= 0.5
+    x0 = np.clip(np.floor(gx).astype(np.intp), 0, check._wmax - 1)
+    y0 = np.clip(np.floor(gy).astype(np.intp), 0, check._hmax - 1)
+    fx = np.clip(gx - x0, 0.0, 1.0)
+    fy = np.clip(gy - y0, 0.0, 1.0)
+    d = check._dist_m
+    top = d[y0, x0] * (1.0 - fx) + d[y0, x0 + 1] * fx
+    bottom = d[y0 + 1, x0] * (1.0 - fx) + d[y0 + 1, x0 + 1] * fx
+    return False, max(0.0, float((top * (1.0 - fy) + bottom * fy).min()) - check._half_cell)
+
+
+@pytest.mark.parametrize("world", ["office:10004", "building_31", "stata_basement"])
+def test_the_compiled_footprint_checks_give_the_numpy_forms_values_to_the_bit(world: str) -> None:
+    from stack.world.spec import load_world
+
+    grid = load_world(world).grid
+    check = CollisionChecker(grid, FP)
+    rng = np.random.default_rng(11)
+    lo = grid.cell_to_world(np.array([0]), np.array([0]))[0]
+    hi = grid.cell_to_world(np.array([grid.height - 1]), np.array([grid.width - 1]))[0]
+    hits = near = 0
+    for _ in range(3000):
+        x, y = rng.uniform(np.minimum(lo, hi) - 0.5, np.maximum(lo, hi) + 0.5)
+        pose = Pose2D(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+        collides, clearance = _numpy_collides_and_clearance(check, pose)
+        assert check.collides(pose) == collides
+        assert check.clearance_m(pose) == clearance
+        hits += collides
+        near += 0.0 < clearance < 0.3
+    assert hits > 100 and near > 100  # both branches were compared, not only open space
