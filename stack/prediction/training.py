@@ -49,7 +49,8 @@ def encode_inputs(inputs: np.ndarray, output_cells: int, input_prior: str = "non
     windows = [embed_center(a, output_cells, UNK) for a in inputs]
     canvases = np.stack([embed_center(w, CANVAS, UNK) for w in windows])
     x = np.zeros((*canvases.shape, input_channels(input_prior)), dtype=np.float32)
-    np.put_along_axis(x, canvases[..., None].astype(np.intp), 1.0, axis=-1)
+    for c in range(N_CLASSES):  # a compare per class: a third of put_along_axis's time
+        x[..., c] = canvases == c
     if input_prior != "none":
         for k, w in enumerate(windows):
             x[k, ..., N_CLASSES] = embed_center(((extend_walls(w) == OCC) & (w == UNK)).astype(np.uint8), CANVAS, 0)
