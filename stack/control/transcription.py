@@ -133,6 +133,9 @@ class TranscriptionProblem:
     # on ``reference`` up to this arc length [m]: the part of the path through mapped space
     # (runtime/control_cycle.py); None: all of it
     reference_seen_s: float | None = None
+    # the last knot keeps the position box only (any speed within the bounds, heading within 90
+    # degrees of the goal's), as at the trial's goal: the retry of TranscriptionConfig.retry_free_arrival
+    free_arrival: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -441,7 +444,7 @@ class DirectTranscription:
         # changes the path to the answer, not the answer.
         window = extract_window(problem.field, np.vstack([x_start[:2], x_goal[:2]]), cfg.window_cells,
                                 cfg.window_margin_m)
-        free_arrival = problem.at_goal and cfg.free_goal_arrival
+        free_arrival = (problem.at_goal and cfg.free_goal_arrival) or problem.free_arrival
         lbx, ubx = self._bounds(x_goal, problem.v_max, window.origin_xy, window.upper_xy,
                                 window.spacing_m, free_speed=free_arrival)
         w0 = np.clip(w0, lbx, ubx)

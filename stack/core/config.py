@@ -688,6 +688,14 @@ class TranscriptionConfig:
     # else the full brake. Off by default: measured worse on the real-building set at 4 m/s
     # (docs/deviations.md); runtime/control_cycle.py
     hold_on_failure: bool = False
+    # An option, off (measured no better): the retry after a failed solve (towards the horizon
+    # point at H / 2, from the straight line) may arrive at any speed within the bounds and any
+    # heading within 90 degrees of the path's, as at the trial's goal (free_goal_arrival); its
+    # position box stays. Why tried: of 217 failed first solves of 9 development drives (none,
+    # 3 m/s) the retry as it is solves 73, this one 139. In the loop (120 development routes):
+    # none at 3 m/s 115 -> 113 with 2 collisions, DT failures 17.8 -> 18.8 %; the known map the
+    # same (docs/results.md, docs/results/retry_free_arrival/). runtime/control_cycle.py
+    retry_free_arrival: bool = False
     hold_cycles: int = 1
     hold_offset_m: float = 0.3
     hold_reserve_s: float = 0.5

@@ -144,8 +144,9 @@ class ControlCycle:
                 near = horizon_point(result.path, state_xy(state), 0.5 * cfg.transcription.horizon_s)
                 # From the straight line, not the path the first solve started from: near the goal
                 # both horizon points are the goal, and the same guess would fail the same way.
-                retry = self.solver.solve(dataclasses.replace(self._problem(near, state, result, v_cap, t),
-                                                              reference=None, reference_s=None), None)
+                retry = self.solver.solve(dataclasses.replace(
+                    self._problem(near, state, result, v_cap, t), reference=None, reference_s=None,
+                    free_arrival=cfg.transcription.retry_free_arrival), None)
                 solves, failures = 2, 1 + int(not retry.ok)
                 dt_result = retry if retry.ok else dt_result
             trajectory = dt_result.trajectory

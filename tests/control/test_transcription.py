@@ -307,6 +307,23 @@ def test_a_goal_reached_at_the_trials_end_may_arrive_at_any_heading_within_90_de
     assert not mid.ok
 
 
+def test_a_free_arrival_problem_keeps_the_position_box_only_wherever_its_goal_lies(dt_solver):
+    # the same unreachable tangent as above, away from the trial's goal: free_arrival (the retry of
+    # retry_free_arrival) frees speed and heading there too, and nothing else
+    start, goal = State(0.0, 0.0, 1.5, 0.0, 0.0), State(1.5, 0.0, 1.5, 1.2, 0.0)
+    boxed = dt_solver.solve(TranscriptionProblem(start, goal, disc_field(None), v_max=3.0))
+    assert not boxed.ok
+    free = dt_solver.solve(TranscriptionProblem(start, goal, disc_field(None), v_max=3.0, free_arrival=True))
+    assert free.ok
+    last = free.trajectory.states[-1]
+    assert abs(last[0] - 1.5) <= CFG.final_tolerance[0] + TOL and abs(last[1]) <= CFG.final_tolerance[1] + TOL
+    assert math.cos(last[3] - 1.2) >= -TOL
+    # a goal 0.6 m to the side of a car heading along x: the position box still binds
+    side = dt_solver.solve(TranscriptionProblem(start, State(0.6, 0.6, 1.5, 0.0, 0.0), disc_field(None),
+                                                v_max=3.0, free_arrival=True))
+    assert not side.ok
+
+
 def test_two_footprint_circles_keep_the_radius_at_the_front_of_the_car_where_the_paper_keeps_the_centre(dt_solver):
     # A wall from x = 5.6 m and a goal box x in [4.98, 5.18] for the rear axle: the paper's disc
     # holds up to 5.085 (centre 0.165 m ahead); the front circle (0.3025 m ahead) only up to 4.9475.

@@ -58,6 +58,34 @@ def test_a_cycle_counts_its_dt_solves_and_failures() -> None:
     assert (failed.dt_solves, failed.dt_failures) == (2, 2)  # the first solve and the nearer retry
 
 
+class _FirstFails:
+    """Wraps the real solver: the first solve of each cycle fails; records every problem posed."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner, self.problems = inner, []
+
+    def solve(self, problem: object, previous: object = None) -> object:
+        self.problems.append(problem)
+        result = self.inner.solve(problem, previous)
+        if len(self.problems) % 2 == 1:
+            return dataclasses.replace(result, status=SolveStatus.INFEASIBLE)
+        return result
+
+
+def test_the_retry_is_posed_with_a_free_arrival_only_when_configured() -> None:
+    state, goal = State(0.0, 0.0, 2.0, 0.0, 0.0), (15.0, 0.0)
+    for free in (False, True):
+        cfg = StackConfig()
+        cfg = dataclasses.replace(cfg, transcription=dataclasses.replace(cfg.transcription, retry_free_arrival=free))
+        cycle = ControlCycle(cfg, np.random.default_rng(0))
+        solver = cycle.solver = _FirstFails(cycle.solver)
+        result = cycle.run(_hall(), state, goal, 3.0, 0.0)
+        first, retry = solver.problems
+        assert not first.free_arrival and retry.free_arrival == free
+        assert retry.reference is None  # from the straight line, as before
+        assert (result.dt_solves, result.dt_failures) == (2, 1) and result.ok  # the retry's answer is driven
+
+
 def _holding() -> StackConfig:
     """The config with TranscriptionConfig.hold_on_failure on (it is off by default)."""
     cfg = StackConfig()
