@@ -58,8 +58,8 @@ def wall_range(walls: NDArray[np.bool_], g0: float, g1: float, dx: NDArray[np.fl
     for i in range(dx.size):
         dx32, dy32 = np.float32(dx[i]), np.float32(dy[i])
         for k in range(t.size):
-            col = min(max(np.int32(o0 + dx32 * t32[k]), 0), w2 - 1)
-            row = min(max(np.int32(o1 + dy32 * t32[k]), 0), h2 - 1)
+            col = min(max(int(np.int32(o0 + dx32 * t32[k])), 0), w2 - 1)
+            row = min(max(int(np.int32(o1 + dy32 * t32[k])), 0), h2 - 1)
             if walls[row, col]:
                 t_prev = t[k - 1] if k > 0 else 0.0
                 t_hit = t[k]

@@ -171,7 +171,8 @@ class _PythonDrive:
                                 s[3] * math.cos(s[6]), h)
             self._step(sv, a)
             self.steps += 1
-            if self.collision_s is None and self._collides(s[0] - lr * math.cos(s[4]), s[1] - lr * math.sin(s[4]), s[4]):
+            rear_x, rear_y = s[0] - lr * math.cos(s[4]), s[1] - lr * math.sin(s[4])
+            if self.collision_s is None and self._collides(rear_x, rear_y, s[4]):
                 self.collision_s = self.steps * h
 
 
