@@ -28,15 +28,18 @@ def fill_near_valid(signal: NDArray[np.float32], valid: NDArray[np.bool_], reach
     h, w = signal.shape
     out = signal.copy()
     radius = int(math.floor(math.sqrt(2.0) * reach))
+    # summed-area table of the valid pixels: whether a (2 reach + 1)^2 box holds one, in 4 reads
+    area = np.zeros((h + 1, w + 1), dtype=np.int32)
     for r in range(h):
+        for c in range(w):
+            area[r + 1, c + 1] = area[r, c + 1] + area[r + 1, c] - area[r, c] + (1 if valid[r, c] else 0)
+    for r in range(h):
+        r0, r1 = max(r - reach, 0), min(r + reach + 1, h)
         for c in range(w):
             if valid[r, c]:
                 continue
-            near = False
-            for rr in range(max(r - reach, 0), min(r + reach + 1, h)):
-                for cc in range(max(c - reach, 0), min(c + reach + 1, w)):
-                    near = near or valid[rr, cc]
-            if not near:
+            c0, c1 = max(c - reach, 0), min(c + reach + 1, w)
+            if area[r1, c1] - area[r0, c1] - area[r1, c0] + area[r0, c0] == 0:
                 continue
             best, br, bc = 1 << 30, -1, -1
             for cc in range(max(c - radius, 0), min(c + radius + 1, w)):  # columns first: ties
