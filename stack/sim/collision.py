@@ -106,8 +106,6 @@ class CollisionChecker:
         dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         # (H+2, W+2) distance from each padded cell centre to the nearest obstacle centre [m]
         self._dist_m: NDArray[np.float64] = dist.astype(np.float64) * res
-        self._hmax = grid.height + 1
-        self._wmax = grid.width + 1
         o = grid.origin
         self._c, self._s = math.cos(o.yaw), math.sin(o.yaw)
         self._ox, self._oy = o.x, o.y

@@ -133,19 +133,20 @@ def _numpy_collides_and_clearance(check: CollisionChecker, pose: Pose2D) -> tupl
                 (-check._s * wx + check._c * wy) * check._inv_res + 1.0)
 
     off = check.footprint.centre_offset_m
+    hmax, wmax = check._dist_m.shape[0] - 1, check._dist_m.shape[1] - 1
     hit = False
     if check.distance_at(pose.x + off * math.cos(pose.yaw), pose.y + off * math.sin(pose.yaw)) <= check._fast_radius_m:
         gx, gy = grid_coords(check._lattice)
-        cols = np.clip(np.floor(gx).astype(np.intp), 0, check._wmax)
-        rows = np.clip(np.floor(gy).astype(np.intp), 0, check._hmax)
+        cols = np.clip(np.floor(gx).astype(np.intp), 0, wmax)
+        rows = np.clip(np.floor(gy).astype(np.intp), 0, hmax)
         hit = bool((check._dist_m[rows, cols] == 0.0).any())
     if hit:
         return True, 0.0
     gx, gy = grid_coords(check._outline)
     gx -= 0.5
     gy -= 0.5
-    x0 = np.clip(np.floor(gx).astype(np.intp), 0, check._wmax - 1)
-    y0 = np.clip(np.floor(gy).astype(np.intp), 0, check._hmax - 1)
+    x0 = np.clip(np.floor(gx).astype(np.intp), 0, wmax - 1)
+    y0 = np.clip(np.floor(gy).astype(np.intp), 0, hmax - 1)
     fx = np.clip(gx - x0, 0.0, 1.0)
     fy = np.clip(gy - y0, 0.0, 1.0)
     d = check._dist_m
