@@ -644,7 +644,9 @@ class TranscriptionConfig:
     # by this much per m/s of its speed, d >= obstacle_radius_m + c v, and the path's v(s) is capped
     # to match (planning/planner.py). Why: the tracker's largest error along a drive grows with
     # speed (real buildings, known map: p50 0.06 m at 3 m/s, 0.12 m at 4 m/s) while the footprint's
-    # corners keep only ~0.04 m inside the 0.35 m radius, so fast drives scrape. [s]
+    # corners keep only ~0.04 m inside the 0.35 m radius, so fast drives scrape. Re-measured with
+    # the current defaults at 0.03 s (development buildings, 3 m/s): known map 120 -> 120 with the
+    # same median clearance, DT failures 4.1 -> 6.8 %; none 115 -> 109 (docs/results.md). [s]
     clearance_per_speed_s: float = 0.0
     # Deviation (0: off, the paper's kinematic bounds only): |v^2 tan(delta) / L| at every knot
     # stays within this lateral acceleration [m/s^2], half the tyres' mu g (~10 m/s^2), the rest
