@@ -67,7 +67,8 @@ def actuator_inputs(a: ActuatorParams, steering_rad: float, speed_mps: float, br
 
 @dataclass(frozen=True, slots=True)
 class Actuators:
-    """Steering servo and speed controller; ``inputs`` is called once per physics step."""
+    """Steering servo and speed controller: ``actuator_inputs`` with this car's constants
+    (``params``); the simulated car's 200 Hz loop calls it compiled (stack/sim/drive_kernel.py)."""
 
     vehicle: VehicleConfig = VehicleConfig()
     single_track: SingleTrackConfig = SingleTrackConfig()

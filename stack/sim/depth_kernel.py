@@ -1,4 +1,5 @@
-"""The depth camera's ray march and column fill, compiled (numba): stack/sim/depth_camera.py.
+"""The depth camera's ray march, column fill, mixed-pixel edges and noise, compiled (numba):
+stack/sim/depth_camera.py.
 
 Rendering was ~14 % of a trial's compute without prediction (docs/bench/profile): the NumPy form
 gathered every half-cell sample of every column's ray, a few hundred per column, although a ray

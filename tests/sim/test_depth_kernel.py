@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from stack.core import DepthFrame, Pose2D
+from stack.core import Pose2D
 from stack.core.config import DepthCameraConfig
+from stack.sim import depth_camera
 from stack.sim.depth_camera import DepthCamera
 from stack.world.spec import load_world
 
 
 class NumpyCamera(DepthCamera):
-    """The march and the column fill as NumPy array operations (the form before the kernel)."""
+    """The march and the column fill as NumPy array operations (the forms before the kernels)."""
 
     def wall_range(self, cam: Pose2D) -> NDArray[np.float64]:
         grid = self.truth
@@ -64,21 +65,6 @@ class NumpyCamera(DepthCamera):
         rows = np.clip(np.floor(g[1] + dy * tt).astype(np.intp) + 1, 0, h + 1)
         return self._walls[rows, cols] & np.isfinite(t)
 
-    def render(self, car_pose: Pose2D, stamp_s: float, rng: np.random.Generator) -> DepthFrame:
-        cfg = self.config
-        cam = self.pose_of(car_pose)
-        z = self.ideal_depth(cam)
-        if cfg.ghost_prob > 0:
-            z = _numpy_ghosts(z, cfg.ghost_prob, cfg.ghost_jump_ratio, rng)
-        finite = np.isfinite(z)
-        if cfg.noise_std_at_1m > 0:
-            noise = rng.standard_normal(z.shape) * (cfg.noise_std_at_1m * np.where(finite, z, 0.0) ** 2)
-            z = z + noise
-        valid = finite & (z <= cfg.range_m) & (z >= cfg.min_range_m)
-        depth = np.where(valid, z, 0.0).astype(np.float32)
-        return DepthFrame(depth_m=depth, intrinsics=self.intrinsics, pose_world=cam,
-                          height_m=cfg.height_m, stamp_s=float(stamp_s))
-
     def ideal_depth(self, cam: Pose2D) -> NDArray[np.float64]:
         z_wall = (self.wall_range(cam) * self._cos_bearing)[None, :]
         z_floor = self._z_floor_rows[:, None]
@@ -87,23 +73,24 @@ class NumpyCamera(DepthCamera):
         return np.where(sees_wall, z_wall, np.broadcast_to(z_floor, sees_wall.shape))
 
 
-def _numpy_ghosts(z: NDArray[np.float64], prob: float, jump_ratio: float,
-                  rng: np.random.Generator) -> NDArray[np.float64]:
+def _numpy_edges(z: NDArray[np.float64], jump_ratio: float) -> tuple[NDArray[np.intp], NDArray[np.intp],
+                                                                     NDArray[np.float64], NDArray[np.float64]]:
+    """``depth_kernel.depth_edges`` as NumPy array operations (the form before the kernel)."""
     a, b = z[:, :-1], z[:, 1:]
     near, far = np.minimum(a, b), np.maximum(a, b)
     with np.errstate(invalid="ignore"):
         edge = np.isfinite(far) & (far - near > jump_ratio * near)
     rows, cols = np.nonzero(edge)
-    if rows.size == 0:
-        return z
-    keep = rng.random(rows.size) < prob
-    rows, cols = rows[keep], cols[keep]
-    right = rng.random(rows.size) < 0.5
-    w = rng.random(rows.size)
-    out = z.copy()
-    lo, hi = near[rows, cols], far[rows, cols]
-    out[rows, cols + right.astype(np.intp)] = lo + w * (hi - lo)
-    return out
+    return rows, cols, near[rows, cols], far[rows, cols]
+
+
+def _numpy_noisy(z: NDArray[np.float64], normals: NDArray[np.float64], std_at_1m: float, range_m: float,
+                 min_range_m: float) -> NDArray[np.float32]:
+    """``depth_kernel.noisy_depth`` as NumPy array operations (the form before the kernel)."""
+    finite = np.isfinite(z)
+    z = z + normals * (std_at_1m * np.where(finite, z, 0.0) ** 2)
+    valid = finite & (z <= range_m) & (z >= min_range_m)
+    return np.where(valid, z, 0.0).astype(np.float32)
 
 
 def _poses(camera: DepthCamera, n: int, rng: np.random.Generator) -> list[Pose2D]:
@@ -127,7 +114,8 @@ def _poses(camera: DepthCamera, n: int, rng: np.random.Generator) -> list[Pose2D
 @pytest.mark.parametrize("config", [DepthCameraConfig(), DepthCameraConfig(noise_std_at_1m=0.0),
                                     DepthCameraConfig(ghost_prob=1.0, noise_std_at_1m=0.05)],
                          ids=["default", "no_noise", "every_ghost"])
-def test_the_compiled_renderer_gives_the_numpy_forms_frames_to_the_bit(world: str, config: DepthCameraConfig) -> None:
+def test_the_compiled_renderer_gives_the_numpy_forms_frames_to_the_bit(world: str, config: DepthCameraConfig,
+                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     truth = load_world(world).grid
     compiled, reference = DepthCamera(truth, config), NumpyCamera(truth, config)
     rng = np.random.default_rng(7)
@@ -139,7 +127,10 @@ def test_the_compiled_renderer_gives_the_numpy_forms_frames_to_the_bit(world: st
         seen_walls += int(np.isfinite(r_c).sum())
         np.testing.assert_array_equal(compiled.ideal_depth(cam), reference.ideal_depth(cam))
         a = compiled.render(pose, 1.5, np.random.default_rng(3))
-        b = reference.render(pose, 1.5, np.random.default_rng(3))
+        with monkeypatch.context() as m:  # the same render, its compiled steps in their NumPy forms
+            m.setattr(depth_camera, "depth_edges", _numpy_edges)
+            m.setattr(depth_camera, "noisy_depth", _numpy_noisy)
+            b = reference.render(pose, 1.5, np.random.default_rng(3))
         np.testing.assert_array_equal(a.depth_m, b.depth_m)
         assert a.depth_m.dtype == b.depth_m.dtype == np.float32
     assert seen_walls > 60 * 160 // 4  # most rays met a wall: the comparison saw hits, not only misses

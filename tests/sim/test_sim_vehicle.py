@@ -1,6 +1,7 @@
 """SimVehicle: the Vehicle protocol over the single-track truth, stepping, reset, collisions."""
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -101,88 +102,32 @@ def test_bad_arguments_raise() -> None:
         car.reset(Pose2D(3.0, 2.0, 0.0), v=-1.0)
 
 
-class _PythonDrive:
-    """The 200 Hz loop as plain Python, the form before stack/sim/drive_kernel.py: the model's
-    functions' own Python source (``py_func``), the RK4 step and the footprint test as they were."""
+def _interpreted_drive(monkeypatch: pytest.MonkeyPatch) -> Callable[..., int]:
+    """``drive_kernel.drive`` as plain Python: its own source and every compiled function it calls
+    (actuators, RK4 step, single-track model, footprint test) as their Python source (``py_func``)."""
+    from stack.sim import drive_kernel, footprint_kernel, physics
+    from stack.vehicle import single_track
 
-    def __init__(self, car: SimVehicle) -> None:
-        from stack.sim.actuators import actuator_inputs
-        from stack.vehicle.single_track import constrain_inputs, rhs
-
-        self.car = car
-        self.state = car.physics.state.tolist()
-        self.inputs, self.constrain, self.rhs = actuator_inputs.py_func, constrain_inputs.py_func, rhs.py_func
-        self.steps = 0
-        self.collision_s: float | None = None
-
-    def _step(self, sv: float, a: float) -> None:
-        p, h = self.car.params, self.car.physics.dt_s
-        hh = 0.5 * h
-        s = self.state
-        x, y, d, v, yaw, r, b = s
-        sv, a = self.constrain(p, d, v, sv, a)
-        k1 = self.rhs(p, d, v, yaw, r, b, sv, a)
-        k2 = self.rhs(p, d + hh * k1[2], v + hh * k1[3], yaw + hh * k1[4], r + hh * k1[5], b + hh * k1[6], sv, a)
-        k3 = self.rhs(p, d + hh * k2[2], v + hh * k2[3], yaw + hh * k2[4], r + hh * k2[5], b + hh * k2[6], sv, a)
-        k4 = self.rhs(p, d + h * k3[2], v + h * k3[3], yaw + h * k3[4], r + h * k3[5], b + h * k3[6], sv, a)
-        w = h / 6.0
-        s[0] = x + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-        s[1] = y + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-        d = d + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-        v = v + w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-        yaw = yaw + w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-        d = min(max(d, p.delta_min), p.delta_max)
-        s[2], s[3] = d, v
-        if not -math.pi <= yaw < math.pi:
-            yaw = (yaw + math.pi) % (2.0 * math.pi) - math.pi
-        s[4] = yaw
-        if v < p.v_switch:
-            beta = math.atan(p.lr_m * math.tan(d) / p.wheelbase_m)
-            s[5], s[6] = v * math.cos(beta) * math.tan(d) / p.wheelbase_m, beta
-        else:
-            s[5] = r + w * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-            s[6] = b + w * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
-
-    def _collides(self, x: float, y: float, yaw: float) -> bool:
-        check = self.car.collision
-        off = check.footprint.centre_offset_m
-        cx, cy = x + off * math.cos(yaw) - check._ox, y + off * math.sin(yaw) - check._oy
-        col = math.floor((check._c * cx + check._s * cy) * check._inv_res) + 1
-        row = math.floor((-check._s * cx + check._c * cy) * check._inv_res) + 1
-        d = check._dist_m
-        inside = 0 <= row < d.shape[0] and 0 <= col < d.shape[1]
-        if inside and float(d[row, col]) > check._fast_radius_m:
-            return False
-        c, s = math.cos(yaw), math.sin(yaw)
-        body = check._lattice
-        wx = (x - check._ox) + c * body[:, 0] - s * body[:, 1]
-        wy = (y - check._oy) + s * body[:, 0] + c * body[:, 1]
-        gx = (check._c * wx + check._s * wy) * check._inv_res + 1.0
-        gy = (-check._s * wx + check._c * wy) * check._inv_res + 1.0
-        cols = np.clip(np.floor(gx).astype(np.intp), 0, d.shape[1] - 1)
-        rows = np.clip(np.floor(gy).astype(np.intp), 0, d.shape[0] - 1)
-        return bool((d[rows, cols] == 0.0).any())
-
-    def step(self, command: DriveCommand, n: int) -> None:
-        s, h, lr = self.state, self.car.physics.dt_s, self.car.params.lr_m
-        ap = self.car.actuators.params
-        for _ in range(n):
-            sv, a = self.inputs(ap, command.steering_rad, command.speed_mps, command.brake, s[2],
-                                s[3] * math.cos(s[6]), h)
-            self._step(sv, a)
-            self.steps += 1
-            rear_x, rear_y = s[0] - lr * math.cos(s[4]), s[1] - lr * math.sin(s[4])
-            if self.collision_s is None and self._collides(rear_x, rear_y, s[4]):
-                self.collision_s = self.steps * h
+    for module, names in ((drive_kernel, ("actuator_inputs", "rk4_step", "collides_at")),
+                          (physics, ("constrain_inputs", "rhs", "kinematic_projection")),
+                          (single_track, ("kinematic_slip",)),
+                          (footprint_kernel, ("centre_distance", "lattice_hits"))):
+        for name in names:
+            monkeypatch.setattr(module, name, getattr(module, name).py_func)
+    return drive_kernel.drive.py_func
 
 
 @pytest.mark.parametrize("world", ["office:10004", "building_31"])
-def test_the_compiled_drive_gives_the_python_loops_states_to_the_bit(world: str) -> None:
+def test_the_compiled_drive_gives_its_interpreted_source_s_states_to_the_bit(world: str,
+                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     from stack.world.spec import load_world
 
     w = load_world(world)
     car = SimVehicle(w.grid, pose=w.start)
-    ref = _PythonDrive(car)
+    car.step(0.0)  # compiled before the Python forms are patched into the kernels' modules
+    interpreted = _interpreted_drive(monkeypatch)
+    state, h = car.physics.state.copy(), car.physics.dt_s
+    steps, collision_s = 0, None
     rng = np.random.default_rng(5)
     fast = 0
     for k in range(400):  # 8 s of random commands: full lock, reverse, brakes, speeds up to 6 m/s
@@ -190,9 +135,14 @@ def test_the_compiled_drive_gives_the_python_loops_states_to_the_bit(world: str)
                                brake=bool(rng.random() < 0.1))
         car.send(command)
         n = car.step(0.02 if k % 7 else 0.0137)  # uneven periods carry a remainder
-        ref.step(command, n)
-        assert car.physics.state.tolist() == ref.state
-        assert car.collision_time_s == ref.collision_s
+        check = collision_s is None
+        hit = interpreted(car.params, car.actuators.params, state, n, h, command.steering_rad, command.speed_mps,
+                          command.brake, car.collision.kernel, check)
+        if check and hit:
+            collision_s = (steps + hit) * h
+        steps += n
+        assert car.physics.state.tolist() == state.tolist()
+        assert car.collision_time_s == collision_s
         fast += car.physics.state[3] > car.params.v_switch
     assert fast > 50  # the dynamic branch ran, not only the kinematic one
     assert car.collision_time_s is not None  # and the car hit a wall: the contact time was compared
