@@ -104,19 +104,14 @@ class CollisionChecker:
         free = np.zeros((grid.height + 2, grid.width + 2), dtype=np.uint8)  # the ring stays 0
         free[1:-1, 1:-1] = ~obstacle
         dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        # (H+2, W+2) distance from each padded cell centre to the nearest obstacle centre [m]
-        self._dist_m: NDArray[np.float64] = dist.astype(np.float64) * res
         o = grid.origin
-        self._c, self._s = math.cos(o.yaw), math.sin(o.yaw)
-        self._ox, self._oy = o.x, o.y
-        self._inv_res = 1.0 / res
-        self._half_cell = 0.5 * res
         spacing = 0.5 * res
-        self._lattice = self.footprint.lattice(spacing)
-        self._outline = self.footprint.outline(spacing)
-        self._fast_radius_m = self.footprint.circumradius_m + math.sqrt(2.0) * res
-        self.kernel = FootprintGrid(self._dist_m, self._lattice, self._ox, self._oy, self._c, self._s,
-                                    self._inv_res, self._fast_radius_m, self.footprint.centre_offset_m)
+        # (H+2, W+2) distance from each padded cell centre to the nearest obstacle centre [m]
+        self.kernel = FootprintGrid(dist.astype(np.float64) * res, self.footprint.lattice(spacing),
+                                    self.footprint.outline(spacing), o.x, o.y, math.cos(o.yaw), math.sin(o.yaw),
+                                    1.0 / res, self.footprint.circumradius_m + math.sqrt(2.0) * res,
+                                    self.footprint.centre_offset_m)
+        self._half_cell = 0.5 * res
 
     def distance_at(self, x: float, y: float) -> float:
         """Distance from the centre of the cell containing (x, y) to the nearest obstacle
@@ -135,6 +130,5 @@ class CollisionChecker:
         """Distance from the footprint at the rear-axle ``pose`` to the nearest obstacle [m]."""
         if self.collides(pose):
             return 0.0
-        dist = outline_distance(self._dist_m, self._outline, pose.x, pose.y, math.cos(pose.yaw), math.sin(pose.yaw),
-                                self._ox, self._oy, self._c, self._s, self._inv_res)
+        dist = outline_distance(self.kernel, pose.x, pose.y, math.cos(pose.yaw), math.sin(pose.yaw))
         return max(0.0, dist - self._half_cell)

@@ -127,29 +127,29 @@ def _numpy_collides_and_clearance(check: CollisionChecker, pose: Pose2D) -> tupl
     kernels of stack/sim/footprint_kernel.py), the fast path included."""
     def grid_coords(body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        wx = (pose.x - check._ox) + c * body[:, 0] - s * body[:, 1]
-        wy = (pose.y - check._oy) + s * body[:, 0] + c * body[:, 1]
-        return ((check._c * wx + check._s * wy) * check._inv_res + 1.0,
-                (-check._s * wx + check._c * wy) * check._inv_res + 1.0)
+        wx = (pose.x - f.ox) + c * body[:, 0] - s * body[:, 1]
+        wy = (pose.y - f.oy) + s * body[:, 0] + c * body[:, 1]
+        return ((f.gc * wx + f.gs * wy) * f.inv_res + 1.0, (-f.gs * wx + f.gc * wy) * f.inv_res + 1.0)
 
     off = check.footprint.centre_offset_m
-    hmax, wmax = check._dist_m.shape[0] - 1, check._dist_m.shape[1] - 1
+    f = check.kernel
+    hmax, wmax = f.dist_m.shape[0] - 1, f.dist_m.shape[1] - 1
     hit = False
-    if check.distance_at(pose.x + off * math.cos(pose.yaw), pose.y + off * math.sin(pose.yaw)) <= check._fast_radius_m:
-        gx, gy = grid_coords(check._lattice)
+    if check.distance_at(pose.x + off * math.cos(pose.yaw), pose.y + off * math.sin(pose.yaw)) <= f.fast_radius_m:
+        gx, gy = grid_coords(f.lattice)
         cols = np.clip(np.floor(gx).astype(np.intp), 0, wmax)
         rows = np.clip(np.floor(gy).astype(np.intp), 0, hmax)
-        hit = bool((check._dist_m[rows, cols] == 0.0).any())
+        hit = bool((f.dist_m[rows, cols] == 0.0).any())
     if hit:
         return True, 0.0
-    gx, gy = grid_coords(check._outline)
+    gx, gy = grid_coords(f.outline)
     gx -= 0.5
     gy -= 0.5
     x0 = np.clip(np.floor(gx).astype(np.intp), 0, wmax - 1)
     y0 = np.clip(np.floor(gy).astype(np.intp), 0, hmax - 1)
     fx = np.clip(gx - x0, 0.0, 1.0)
     fy = np.clip(gy - y0, 0.0, 1.0)
-    d = check._dist_m
+    d = f.dist_m
     top = d[y0, x0] * (1.0 - fx) + d[y0, x0 + 1] * fx
     bottom = d[y0 + 1, x0] * (1.0 - fx) + d[y0 + 1, x0 + 1] * fx
     return False, max(0.0, float((top * (1.0 - fy) + bottom * fy).min()) - check._half_cell)
